@@ -1,0 +1,27 @@
+# trms: the README's two commands are `make demo` and `make test`; both set up .venv/ first if needed.
+VENV := .venv
+PY := $(VENV)/bin/python
+PYTEST_WORKERS ?= 2
+
+.PHONY: setup demo test lint bench figures clean
+
+setup:
+	@bash tools/setup.sh
+
+demo: setup
+	@$(PY) -m trms_bringup.demo --out demo-output
+
+test: setup lint
+	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile
+
+lint: setup
+	@$(VENV)/bin/ruff check .
+
+bench: setup
+	@$(PY) benchmarks/bench_simulation.py
+
+figures: setup
+	@$(PY) -m trms_sim.figures --out figures
+
+clean:
+	rm -rf $(VENV) demo-output figures

@@ -1,0 +1,30 @@
+"""ament_python package trms_bringup (colcon builds it unchanged; pip installs it editable)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "trms_bringup"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["data/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob(package_name + "/data/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="trms developers",
+    maintainer_email="trms-developers@example.com",
+    description="Starts the TRMS node graph (simulator, experiment, controllers) and runs the demo.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "open_loop_experiment = trms_bringup.nodes.open_loop:main",
+            "trms-demo = trms_bringup.demo:main",
+        ],
+    },
+)

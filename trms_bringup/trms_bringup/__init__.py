@@ -1,0 +1,1 @@
+"""trms_bringup: starts the TRMS node graph as separate processes and runs the demo experiment."""

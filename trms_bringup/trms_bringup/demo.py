@@ -1,0 +1,117 @@
+"""The demo (``make demo``): the simulator node and an open-loop experiment over real DDS topics.
+
+Starts the simulator (simulated time, lock-step) and the open-loop experiment as two processes
+on a DDS domain of their own, waits for the experiment to end, and prints what happened: the
+steps applied, the pitch and yaw responses, and how much faster than real time it ran. The
+recorded response goes to ``<out>/open_loop.csv`` and a plot to ``<out>/open_loop.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from trms_bringup.launch import Graph, NodeSpec, isolated_env
+
+DEFAULT_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_open_loop.yaml"))
+SIMULATOR = "trms_sim.nodes.simulator"
+OPEN_LOOP = "trms_bringup.nodes.open_loop"
+
+
+def run_open_loop(
+    config: dict, out_dir: Path, *, timeout_s: float = 300.0, domain_id: int | None = None
+) -> tuple[dict[str, np.ndarray], float]:
+    """Run the simulator and the open-loop experiment; return the recorded columns and the wall time, s."""
+    csv_path = out_dir / "open_loop.csv"
+    if csv_path.exists():
+        csv_path.unlink()
+    experiment = dict(config["experiment"], output_csv=str(csv_path))
+    started = time.monotonic()
+    with Graph(out_dir / "logs", isolated_env(domain_id)) as graph:
+        graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"])))
+        graph.start(NodeSpec(OPEN_LOOP, "open_loop", experiment))
+        code = graph.wait("open_loop", timeout_s)
+        graph.check_alive()
+        if code != 0:
+            raise RuntimeError(f"the open-loop experiment failed (status {code}):\n{graph.log_text('open_loop')[-3000:]}")
+    wall = time.monotonic() - started
+    return read_csv(csv_path), wall
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """Columns of a CSV file written by the experiment node, as float arrays."""
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], np.array(rows[1:], dtype=float)
+    return {name: body[:, i] for i, name in enumerate(header)}
+
+
+def summarise(data: dict[str, np.ndarray], config: dict, wall_s: float) -> str:
+    """A few lines a person reads: what was applied, how pitch and yaw answered, the speed."""
+    t, pitch, yaw = data["t"], data["pitch"], data["yaw"]
+    exp = config["experiment"]
+    lines = [f"open-loop experiment on the simulator: {len(t)} samples, {t[-1]:.2f} s of plant time "
+             f"in {wall_s:.1f} s of wall time ({t[-1] / wall_s:.1f}x real time, lock-step over DDS)"]
+    steps = ", ".join(f"t={a:g} s: main {m:+.2f} V, tail {s:+.2f} V" for a, m, s in zip(exp["times_s"], exp["u_main_v"], exp["u_tail_v"]))
+    lines.append(f"  schedule: {steps}")
+    edges = [*list(exp["times_s"][1:]), t[-1]]
+    for a, b in zip(exp["times_s"], edges):
+        sel = (t >= a) & (t <= b)
+        if sel.sum() < 2:
+            continue
+        p = pitch[sel]
+        lines.append(f"  {a:6.2f}-{b:6.2f} s: pitch {p[0]:+.3f} -> {p[-1]:+.3f} rad (range {p.min():+.3f}..{p.max():+.3f}), "
+                     f"yaw {yaw[sel][0]:+.2f} -> {yaw[sel][-1]:+.2f} rad, yaw rate at end {data['yaw_rate'][sel][-1]:+.2f} rad/s")
+    return "\n".join(lines)
+
+
+def plot(data: dict[str, np.ndarray], path: Path) -> Path:
+    """PNG of voltages, pitch and yaw against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    axes[0].step(data["t"], data["u_main"], where="pre", label="main u1")
+    axes[0].step(data["t"], data["u_tail"], where="pre", label="tail u2")
+    axes[0].set_ylabel("voltage [V]")
+    axes[0].legend(loc="best")
+    axes[1].plot(data["t"], data["pitch"])
+    axes[1].set_ylabel("pitch [rad]")
+    axes[2].plot(data["t"], data["yaw"])
+    axes[2].set_ylabel("yaw [rad]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("TRMS simulator, open-loop steps (over DDS, lock-step)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``trms-demo`` (``make demo``)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="YAML with 'simulator' and 'experiment' parameter sections")
+    ap.add_argument("--out", type=Path, default=Path("demo-output"), help="folder for the CSV, the plot and the node logs")
+    ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit of the experiment, s")
+    ap.add_argument("--domain-id", type=int, default=None, help="ROS domain of the run (default: a random free-standing one)")
+    args = ap.parse_args(argv)
+    config = yaml.safe_load(args.config.read_text())
+    data, wall = run_open_loop(config, args.out, timeout_s=args.timeout, domain_id=args.domain_id)
+    print(summarise(data, config, wall))
+    print(f"  recorded: {args.out / 'open_loop.csv'}; plot: {plot(data, args.out / 'open_loop.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

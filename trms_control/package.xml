@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>trms_control</name>
+  <version>0.1.0</version>
+  <description>IOPID and FOPID controllers for pitch and yaw: fractional operators, controller law, metrics, tuning, and the controller nodes.</description>
+  <maintainer email="trms-developers@example.com">trms developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>trms_interfaces</exec_depend>
+  <exec_depend>trms_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

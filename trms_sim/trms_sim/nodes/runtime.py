@@ -1,0 +1,83 @@
+"""Small helpers every TRMS node uses: parameter declaration with descriptors, time stamps, main()."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+__all__ = ["declare", "stamp_from_seconds", "seconds_from_stamp", "run_node"]
+
+
+def declare(
+    node: Node,
+    name: str,
+    default: Any,
+    description: str,
+    *,
+    read_only: bool = False,
+    float_range: tuple[float, float] | None = None,
+    int_range: tuple[int, int] | None = None,
+) -> Any:
+    """Declare a parameter with a descriptor (shown by ``ros2 param describe``) and return its value."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if float_range is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]), to_value=float(float_range[1]))]
+    if int_range is not None:
+        desc.integer_range = [IntegerRange(from_value=int(int_range[0]), to_value=int(int_range[1]), step=1)]
+    return node.declare_parameter(name, default, desc).value
+
+
+def stamp_from_seconds(t: float) -> Time:
+    """A builtin_interfaces/Time for t seconds, rounded to the nanosecond."""
+    ns = round(t * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds_from_stamp(stamp: Time) -> float:
+    """Seconds of a builtin_interfaces/Time."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_key(stamp: Time) -> int:
+    """A stamp as integer nanoseconds, for exact comparison."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Initialise rclpy, spin the node until shutdown, clean up; exit status 1 on an error.
+
+    A node with a ``finished`` future (an experiment) is spun until that future completes; its
+    result, when an int, is the exit status.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        finished = getattr(node, "finished", None)
+        if finished is None:
+            rclpy.spin(node)
+        else:
+            rclpy.spin_until_future_complete(node, finished)
+            result = finished.result()
+            status = result if isinstance(result, int) else 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:
+        if node is not None:
+            node.get_logger().fatal(f"{type(exc).__name__}: {exc}")
+        else:
+            print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
