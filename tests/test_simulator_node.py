@@ -92,7 +92,7 @@ def test_lock_step_waits_for_commands_publishes_clock_and_resets(ros, graph):
     answer(100)
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]
     assert stamps[-1] == 1_000_000_000  # exactly 100 periods of 10 ms
-    assert clocks[-1].clock == states[-1].header.stamp
+    ros.spin_until(lambda: clocks and clocks[-1].clock == states[-1].header.stamp, 5, "/clock at the last state's time")
     assert states[-1].pitch > 0.0 and states[-1].u_main == 1.0
 
     count = len(states)
