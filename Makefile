@@ -19,6 +19,7 @@ lint: setup
 
 bench: setup
 	@$(PY) benchmarks/bench_simulation.py
+	@$(PY) benchmarks/bench_controller.py
 
 figures: setup
 	@$(PY) -m trms_sim.figures --out figures
