@@ -48,7 +48,7 @@ def test_two_lock_step_runs_are_bit_identical_and_equal_the_offline_simulation(t
 
 
 def test_demo_command_prints_what_happened_and_writes_a_plot(tmp_path, capsys, domain_id):
-    assert demo_main(["--out", str(tmp_path), "--domain-id", str(domain_id)]) == 0
+    assert demo_main(["--open-loop", "--out", str(tmp_path), "--domain-id", str(domain_id)]) == 0
     out = capsys.readouterr().out
     assert "open-loop experiment on the simulator: 4001 samples, 40.00 s of plant time" in out
     assert "lock-step over DDS" in out

@@ -23,7 +23,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-
+            "controller = trms_control.nodes.controller:main",
+            "setpoint_generator = trms_control.nodes.setpoint_generator:main",
+            "trms-thesis-table = trms_control.thesis_table:main",
         ],
     },
 )

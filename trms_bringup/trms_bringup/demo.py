@@ -1,9 +1,9 @@
-"""The demo (``make demo``): the simulator node and an open-loop experiment over real DDS topics.
+"""The demo (``make demo``): the TRMS node graph over real DDS topics, in simulated time.
 
-Starts the simulator (simulated time, lock-step) and the open-loop experiment as two processes
-on a DDS domain of their own, waits for the experiment to end, and prints what happened: the
-steps applied, the pitch and yaw responses, and how much faster than real time it ran. The
-recorded response goes to ``<out>/open_loop.csv`` and a plot to ``<out>/open_loop.png``.
+By default the closed loop: simulator, FOPID pitch controller, IOPID yaw controller and set-point
+generator as four processes (gains in ``trms_bringup/data/demo_closed_loop.yaml``); it prints the
+step metrics of both axes and writes ``<out>/closed_loop.png``. ``--open-loop`` runs the simulator
+with an open-loop voltage schedule instead (``<out>/open_loop.csv``, ``<out>/open_loop.png``).
 """
 
 from __future__ import annotations
@@ -17,9 +17,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from trms_bringup.closed_loop import plot_closed_loop, run_closed_loop
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
+from trms_control.metrics import StepMetrics, step_metrics
 
 DEFAULT_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_open_loop.yaml"))
+CLOSED_LOOP_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_closed_loop.yaml"))
 SIMULATOR = "trms_sim.nodes.simulator"
 OPEN_LOOP = "trms_bringup.nodes.open_loop"
 
@@ -98,15 +101,49 @@ def plot(data: dict[str, np.ndarray], path: Path) -> Path:
     return path
 
 
+def closed_loop_metrics(rec, config: dict) -> dict[str, StepMetrics]:
+    """Step metrics of each axis's set-point step (the profiles must be steps)."""
+    out = {}
+    for axis in ("pitch", "yaw"):
+        sp = config["setpoints"][axis]
+        t, y = rec.state["t"], rec.state[axis]
+        out[axis] = step_metrics(t, y, t_step=sp["t0"], setpoint=sp["final"], final_value=sp["final"])
+    return out
+
+
+def summarise_closed_loop(rec, config: dict, metrics: dict[str, StepMetrics]) -> str:
+    """The step metrics a person reads, one axis a line."""
+    t = rec.state["t"]
+    lines = [f"closed loop over DDS (lock-step): {len(t)} samples, {t[-1]:.2f} s of plant time in {rec.wall_s:.1f} s "
+             f"of wall time ({t[-1] / rec.wall_s:.1f}x real time)"]
+    for axis, m in metrics.items():
+        sp = config["setpoints"][axis]
+        c = config[f"{axis}_controller"]
+        gains = f"{c['mode'].upper()} kp={c['kp']:g} ki={c['ki']:g} kd={c['kd']:g}"
+        if c["mode"] == "fopid":
+            gains += f" lambda={c['lambda']:g} mu={c['mu']:g}"
+        lines.append(f"  {axis:5s} {gains}: step {sp['initial']:g} -> {sp['final']:g} rad at {sp['t0']:g} s: "
+                     f"rise {m.rise_time:.2f} s, settling (2 %) {m.settling_time:.2f} s, overshoot {m.overshoot:.1f} %, "
+                     f"final error {m.final_value - rec.state[axis][-1]:+.4f} rad")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``trms-demo`` (``make demo``)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="YAML with 'simulator' and 'experiment' parameter sections")
+    ap.add_argument("--open-loop", action="store_true", help="run the open-loop experiment instead of the closed loop")
+    ap.add_argument("--config", type=Path, default=None, help="the demo's YAML (default: the packaged closed- or open-loop file)")
     ap.add_argument("--out", type=Path, default=Path("demo-output"), help="folder for the CSV, the plot and the node logs")
-    ap.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit of the experiment, s")
+    ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of the experiment, s")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain of the run (default: a random free-standing one)")
     args = ap.parse_args(argv)
-    config = yaml.safe_load(args.config.read_text())
+    if not args.open_loop:
+        config = yaml.safe_load((args.config or CLOSED_LOOP_CONFIG).read_text())
+        rec = run_closed_loop(config, args.out, domain_id=args.domain_id, timeout_s=args.timeout)
+        print(summarise_closed_loop(rec, config, closed_loop_metrics(rec, config)))
+        print(f"  plot: {plot_closed_loop(rec, args.out / 'closed_loop.png')}")
+        return 0
+    config = yaml.safe_load((args.config or DEFAULT_CONFIG).read_text())
     data, wall = run_open_loop(config, args.out, timeout_s=args.timeout, domain_id=args.domain_id)
     print(summarise(data, config, wall))
     print(f"  recorded: {args.out / 'open_loop.csv'}; plot: {plot(data, args.out / 'open_loop.png')}")

@@ -50,6 +50,7 @@ class NodeSpec:
     module: str
     label: str
     parameters: dict[str, Any] = field(default_factory=dict)
+    node_name: str = ""  # remaps the node's name (two controllers of one kind need two names)
 
 
 class Graph:
@@ -67,6 +68,8 @@ class Graph:
         params = write_params_file(self.run_dir / f"{spec.label}.params.yaml", spec.parameters)
         log = open(self.run_dir / f"{spec.label}.log", "w")
         cmd = [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params)]
+        if spec.node_name:
+            cmd += ["-r", f"__node:={spec.node_name}"]
         proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         self.procs[spec.label] = proc
         self._logs[spec.label] = log

@@ -1,0 +1,45 @@
+"""The whole graph over DDS: simulator, FOPID pitch and IOPID yaw controllers, set-point generator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from trms_bringup.closed_loop import run_closed_loop
+from trms_bringup.demo import CLOSED_LOOP_CONFIG
+
+pytestmark = pytest.mark.ros
+
+
+def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_path, domain_id):
+    config = yaml.safe_load(CLOSED_LOOP_CONFIG.read_text())
+    config["duration_s"] = 50.0
+    config["setpoints"]["yaw"]["t0"] = 10.0
+    actions = [
+        (30.0, "yaw_controller", {"ki": 1.6}),  # valid: applied without a jump
+        (32.0, "pitch_controller", {"lambda": 3.0}),  # invalid: refused, nothing changes
+        (34.0, "pitch_controller", {"band_low_rad_s": 10.0, "band_high_rad_s": 1.0}),
+    ]
+    rec = run_closed_loop(config, tmp_path, domain_id=domain_id, actions=actions, timeout_s=300)
+    t, s = rec.state["t"], rec.state
+    assert len(t) == 5001 and t[0] == 0.0
+
+    last = t > 45.0
+    assert np.max(np.abs(s["pitch"][last] - 0.2)) < 0.004  # within 2 % of the pitch step
+    assert np.max(np.abs(s["yaw"][last] - 0.5)) < 0.01  # within 2 % of the yaw step
+
+    (_, _, _, [ok]), (_, _, _, [bad]), (_, _, _, band) = rec.actions
+    assert ok.successful
+    assert not bad.successful and "lambda must lie in (0, 2]" in bad.reason
+    # set_parameters applies one parameter at a time (as ros2 param set): 10 rad/s < 1000 is a valid
+    # band, then 1 rad/s under 10 is refused
+    assert band[0].successful and not band[1].successful and "wb < wh" in band[1].reason
+
+    yaw = rec.status["yaw"]
+    k = int(np.searchsorted(yaw["t"], 30.0))
+    change = next(i for i in range(k, len(yaw["t"]) - 1) if yaw["i"][i + 1] != yaw["i"][i])  # the new gain acts from here on
+    steps = np.abs(np.diff(yaw["output"][k - 200:k + 400]))
+    assert abs(yaw["i"][k]) > 0.5  # a controller that restarted its integrator would jump by this much
+    assert steps.max() < 0.02  # V per 10 ms: no jump when the gain changed
+    assert change < len(yaw["t"]) - 1

@@ -1,0 +1,143 @@
+"""The closed loop over topics: simulator, one controller per axis, set-point generator.
+
+:func:`run_closed_loop` starts the four nodes as processes on a DDS domain of their own, records
+the plant state, the set-points and the controllers' status from an in-process rclpy node until
+``duration_s`` of plant time, optionally changes parameters at given plant times through the
+parameter services (as ``ros2 param set`` would), and returns the recording.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from trms_bringup.launch import Graph, NodeSpec, isolated_env
+
+SIMULATOR = "trms_sim.nodes.simulator"
+CONTROLLER = "trms_control.nodes.controller"
+SETPOINTS = "trms_control.nodes.setpoint_generator"
+NODE_NAMES = {"pitch_controller": "trms_pitch_controller", "yaw_controller": "trms_yaw_controller"}
+
+
+@dataclass
+class Recording:
+    """What the recorder saw, as arrays keyed by name (t in s, angles in rad, voltages in V)."""
+
+    state: dict[str, np.ndarray]
+    status: dict[str, dict[str, np.ndarray]]
+    actions: list[tuple[float, str, dict, list[Any]]] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def _collect(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    arr = np.array(rows, dtype=float) if rows else np.empty((0, len(names)))
+    return {n: arr[:, i] for i, n in enumerate(names)}
+
+
+def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None, timeout_s: float = 600.0,
+                    actions: list[tuple[float, str, dict]] | None = None) -> Recording:
+    """Run the graph for ``config['duration_s']`` of plant time; ``actions`` are (t_s, node key, {param: value})."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from trms_bringup.scripting import set_parameters
+    from trms_interfaces.msg import ControllerStatus, PlantState
+
+    env = isolated_env(domain_id)
+    duration = float(config["duration_s"])
+    pending = sorted(actions or [], key=lambda a: a[0])
+    started = time.monotonic()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("trms_demo_recorder", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    states: list[tuple] = []
+    status: dict[str, list[tuple]] = {"pitch": [], "yaw": []}
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    state_names = ("t", "pitch", "yaw", "pitch_rate", "yaw_rate", "u_main", "u_tail")
+    status_names = ("t", "setpoint", "measurement", "output", "p", "i", "d", "ff", "saturated")
+
+    def on_state(m: PlantState) -> None:
+        t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+        if not states or t > states[-1][0]:
+            states.append((t, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate, m.u_main, m.u_tail))
+
+    def on_status(axis: str):
+        def cb(m: ControllerStatus) -> None:
+            t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+            rows = status[axis]
+            if m.active and (not rows or t > rows[-1][0]):
+                rows.append((t, m.setpoint, m.measurement, m.output, m.p_term, m.i_term, m.d_term, m.ff_term, float(m.saturated)))
+        return cb
+
+    node.create_subscription(PlantState, "trms/state", on_state, qos)
+    for axis in ("pitch", "yaw"):
+        node.create_subscription(ControllerStatus, f"trms/controller/{axis}/status", on_status(axis), qos)
+    done_actions = []
+    graph = Graph(out_dir / "logs", env)
+    try:
+        # the simulator holds t = 0 until commands arrive: start the rest once the recorder hears it,
+        # so that the recording starts at t = 0
+        graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"])))
+        deadline = started + timeout_s
+        while not states:
+            executor.spin_once(timeout_sec=0.05)
+            graph.check_alive()
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no plant state within {timeout_s:g} s; logs in {graph.run_dir}")
+        graph.start(NodeSpec(CONTROLLER, "pitch_controller", dict(config["pitch_controller"]), NODE_NAMES["pitch_controller"]))
+        graph.start(NodeSpec(CONTROLLER, "yaw_controller", dict(config["yaw_controller"]), NODE_NAMES["yaw_controller"]))
+        graph.start(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+        while not states or states[-1][0] < duration - 1e-9:
+            executor.spin_once(timeout_sec=0.05)
+            if pending and states and states[-1][0] >= pending[0][0]:
+                t_act, key, values = pending.pop(0)
+                results = set_parameters(node, "/" + NODE_NAMES[key], values, executor=executor)
+                done_actions.append((t_act, key, values, results))
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the closed loop reached t = {states[-1][0] if states else 0:.2f} s of {duration:g} s "
+                                   f"within {timeout_s:g} s; logs in {graph.run_dir}")
+            graph.check_alive()
+    finally:
+        graph.stop()
+        executor.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+    return Recording(_collect(states, state_names), {a: _collect(r, status_names) for a, r in status.items()},
+                     done_actions, time.monotonic() - started)
+
+
+def plot_closed_loop(rec: Recording, path: Path) -> Path:
+    """PNG: set-points and outputs of both axes, and the rotor voltages."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for ax, axis in zip(axes[:2], ("pitch", "yaw")):
+        st = rec.status[axis]
+        ax.plot(rec.state["t"], rec.state[axis], label=f"{axis} (measured)")
+        ax.step(st["t"], st["setpoint"], where="post", linestyle="--", label="set-point")
+        ax.set_ylabel(f"{axis} [rad]")
+        ax.legend(loc="best")
+    axes[2].step(rec.state["t"], rec.state["u_main"], where="pre", label="main u1")
+    axes[2].step(rec.state["t"], rec.state["u_tail"], where="pre", label="tail u2")
+    axes[2].set_ylabel("voltage [V]")
+    axes[2].set_xlabel("time [s]")
+    axes[2].legend(loc="best")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("TRMS closed loop over DDS (lock-step): FOPID pitch, IOPID yaw")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

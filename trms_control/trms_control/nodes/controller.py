@@ -1,0 +1,214 @@
+"""Controller node, one per axis: IOPID or FOPID from the plant state and the axis set-point.
+
+Subscribes to ``trms/state`` and ``trms/setpoint/<axis>``; publishes its channel of
+``trms/rotor_voltage`` (pitch -> main, yaw -> tail), stamped like the state it answers (so it
+follows the simulator's lock-step), and ``trms/controller/<axis>/status``. With ``sync_setpoint``
+(lock-step runs) it waits for the set-point stamped like the state, so runs are deterministic.
+
+Every setting is a ROS parameter, changeable while running (``ros2 param set``); a change is
+validated as a whole (:class:`trms_control.controller.ControllerConfig`), refused with the reason
+when invalid, and applied bumplessly when valid, so the parameter server and the running
+controller never disagree. A state with NaN, a late or out-of-order state is skipped and counted
+(the last command is repeated for its stamp); with no state for ``data_timeout_s`` the node
+outputs 0 V and says why in its status, and starts afresh when good data returns.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from trms_control.controller import ControllerConfig, ControllerConfigError, PIDController
+from trms_interfaces.msg import AxisSetpoint, ControllerStatus, PlantState, RotorVoltage
+from trms_sim.errors import TrmsSimError
+from trms_sim.nodes.runtime import declare, run_node, seconds_from_stamp, stamp_key
+from trms_sim.params import load_params
+
+QOS_DEPTH = 50
+
+#: ROS parameter -> ControllerConfig field, with the default and a description.
+TUNABLE: dict[str, tuple[str, Any, str]] = {
+    "mode": ("mode", "iopid", "iopid (lambda = mu = 1 exactly) or fopid"),
+    "kp": ("kp", 0.0, "Proportional gain, V/rad"),
+    "ki": ("ki", 0.0, "Integral gain, V/(rad s^lambda)"),
+    "kd": ("kd", 0.0, "Derivative gain, V s^mu/rad"),
+    "lambda": ("lam", 1.0, "Integral order, in (0, 2]"),
+    "mu": ("mu", 1.0, "Derivative order, in (0, 2]"),
+    "band_low_rad_s": ("wb", 1e-3, "Lower edge of the Oustaloup band, rad/s"),
+    "band_high_rad_s": ("wh", 1e3, "Upper edge of the Oustaloup band, rad/s"),
+    "approximation_order": ("order", 5, "Oustaloup order N (2N+1 zero/pole pairs)"),
+    "approximation_method": ("method", "oustaloup", "oustaloup or refined"),
+    "sample_time_s": ("dt", 0.01, "Controller sample time, s"),
+    "u_min": ("u_min", -2.5, "Lower output limit, V"),
+    "u_max": ("u_max", 2.5, "Upper output limit, V"),
+    "antiwindup_strategy": ("antiwindup", "back_calculation", "back_calculation, conditional_integration or none"),
+    "tracking_time_constant_s": ("tracking_tf", 0.0, "Back-calculation time constant, s (0 = sqrt(Ti Td))"),
+    "derivative_filter_tf_s": ("d_filter_tf", 0.01, "Derivative filter time constant, s"),
+    "derivative_on_measurement": ("derivative_on_measurement", True, "Derivative acts on -measurement instead of the error"),
+    "pitch_trim": ("pitch_trim", False, "Feed-forward of the static voltage that holds the pitch set-point"),
+    "yaw_decoupling": ("yaw_decoupling", 0.0, "Feed-forward -k * u_main on the tail channel, V/V"),
+}
+
+
+def config_from_params(values: dict[str, Any], trim_params: tuple | None) -> ControllerConfig:
+    """The one conversion from ROS parameter values to a validated controller configuration."""
+    kwargs = {TUNABLE[name][0]: value for name, value in values.items() if name in TUNABLE}
+    return ControllerConfig(trim_params=trim_params, **kwargs)
+
+
+class ControllerNode(Node):
+    """ROS shell around :class:`trms_control.controller.PIDController`."""
+
+    def __init__(self) -> None:
+        super().__init__("trms_controller")
+        self.axis = declare(self, "axis", "pitch", "pitch (drives the main rotor) or yaw (drives the tail rotor)", read_only=True)
+        if self.axis not in ("pitch", "yaw"):
+            raise ValueError(f"parameter axis: {self.axis!r} is not 'pitch' or 'yaw'")
+        model_file = declare(self, "model_file", "", "Model parameter file for the pitch trim (empty: Feedback 33-220)", read_only=True)
+        self.sync = declare(self, "sync_setpoint", False, "Wait for the set-point stamped like each state (lock-step runs)", read_only=True)
+        self.data_timeout_s = declare(self, "data_timeout_s", 0.5, "No state for this long (s): output 0 V", float_range=(0.001, 3600.0))
+        self.setpoint = declare(self, "initial_setpoint", 0.0, "Set-point before the first AxisSetpoint arrives, rad", read_only=True)
+        self.values = {name: declare(self, name, default, desc) for name, (_, default, desc) in TUNABLE.items()}
+        try:
+            p = load_params(model_file or None)
+        except TrmsSimError as exc:
+            raise ValueError(f"parameter model_file: {exc}") from None
+        self.trim_params = (p.a1, p.b1, p.Mg, p.k1, p.T10)
+        self.controller = PIDController(config_from_params(self.values, self.trim_params))  # ControllerConfigError names the field
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        self.channel = RotorVoltage.CHANNEL_MAIN if self.axis == "pitch" else RotorVoltage.CHANNEL_TAIL
+        self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", qos)
+        self.status_pub = self.create_publisher(ControllerStatus, f"trms/controller/{self.axis}/status", qos)
+        self.create_subscription(PlantState, "trms/state", self._on_state, qos)
+        self.create_subscription(AxisSetpoint, f"trms/setpoint/{self.axis}", self._on_setpoint, qos)
+        self.create_timer(0.05, self._on_watchdog)
+        self.skipped = 0
+        self._last_key = -1
+        self._last_u = 0.0
+        self._last_wall = None
+        self._timed_out = False
+        self._pending: dict[int, PlantState] = {}
+        self._setpoints: dict[int, float] = {}
+
+    # --- parameters ---------------------------------------------------------------------------
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        proposed = dict(self.values)
+        for p in params:
+            if p.name == "data_timeout_s":
+                if not isinstance(p.value, float) or not p.value > 0:
+                    return SetParametersResult(successful=False, reason=f"data_timeout_s must be a positive float, got {p.value!r}")
+            elif p.name in TUNABLE:
+                proposed[p.name] = p.value
+        try:
+            config = config_from_params(proposed, self.trim_params)
+        except (ControllerConfigError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for p in params:
+            if p.name == "data_timeout_s":
+                self.data_timeout_s = p.value
+        if proposed != self.values:
+            self.values = proposed
+            self.controller.configure(config)
+        return SetParametersResult(successful=True)
+
+    # --- data -----------------------------------------------------------------------------------
+    def _on_setpoint(self, msg: AxisSetpoint) -> None:
+        if not math.isfinite(msg.value):
+            self.skipped += 1
+            return
+        if not self.sync:
+            self.setpoint = msg.value
+            return
+        key = stamp_key(msg.header.stamp)
+        self._setpoints[key] = msg.value
+        if key in self._pending:
+            self._process(self._pending.pop(key), msg.value)
+
+    def _on_state(self, msg: PlantState) -> None:
+        key = stamp_key(msg.header.stamp)
+        if key == self._last_key:  # re-published sample: repeat the answer, do not advance
+            self._publish_command(msg, self._last_u)
+            return
+        y = msg.pitch if self.axis == "pitch" else msg.yaw
+        if key < self._last_key or not (math.isfinite(y) and math.isfinite(msg.u_main)):
+            self.skipped += 1
+            self._publish_command(msg, self._last_u)  # hold, so a lock-step loop goes on
+            return
+        if not self.sync:
+            self._process(msg, self.setpoint)
+        elif key in self._setpoints:
+            self._process(msg, self._setpoints.pop(key))
+        else:
+            self._pending[key] = msg
+
+    def _process(self, msg: PlantState, setpoint: float) -> None:
+        key = stamp_key(msg.header.stamp)
+        t = seconds_from_stamp(msg.header.stamp)
+        if self._last_key >= 0 and t - self._last_key * 1e-9 > self.data_timeout_s + 1e-9:
+            self._timed_out = True  # a gap in plant time: start afresh
+        if self._timed_out:
+            self.controller.reset()
+            self._timed_out = False
+        self._last_key = key
+        self._last_wall = time.monotonic()
+        for store in (self._pending, self._setpoints):
+            for k in [k for k in store if k <= key]:
+                del store[k]
+        y = msg.pitch if self.axis == "pitch" else msg.yaw
+        out = self.controller.update(setpoint, y, u_main=msg.u_main)
+        self._last_u = out.u
+        self._publish_command(msg, out.u)
+        self._publish_status(msg, setpoint, y, out, active=True, reason="")
+
+    def _on_watchdog(self) -> None:
+        if self._last_wall is None or self._timed_out:
+            return
+        if time.monotonic() - self._last_wall > self.data_timeout_s:
+            self._timed_out = True
+            self._last_u = 0.0
+            cmd = RotorVoltage(channels=self.channel)
+            cmd.header.stamp = self.get_clock().now().to_msg()
+            self.cmd_pub.publish(cmd)
+            status = ControllerStatus(axis=0 if self.axis == "pitch" else 1, mode=str(self.controller.config.mode),
+                                      active=False, skipped_samples=self.skipped,
+                                      reason=f"no plant state for {self.data_timeout_s:g} s: holding 0 V")
+            status.header.stamp = cmd.header.stamp
+            self.status_pub.publish(status)
+            self.get_logger().warning(status.reason)
+
+    # --- output ---------------------------------------------------------------------------------
+    def _publish_command(self, state: PlantState, u: float) -> None:
+        cmd = RotorVoltage(channels=self.channel)
+        cmd.header.stamp = state.header.stamp
+        if self.axis == "pitch":
+            cmd.u_main = float(u)
+        else:
+            cmd.u_tail = float(u)
+        self.cmd_pub.publish(cmd)
+
+    def _publish_status(self, state: PlantState, setpoint: float, y: float, out, *, active: bool, reason: str) -> None:
+        s = ControllerStatus(
+            axis=0 if self.axis == "pitch" else 1, mode=str(self.controller.config.mode), setpoint=float(setpoint),
+            measurement=float(y), error=float(out.error), output=float(out.u), output_unsaturated=float(out.u_unsaturated),
+            p_term=float(out.p), i_term=float(out.i), d_term=float(out.d), ff_term=float(out.ff),
+            saturated=bool(out.saturated), active=active, reason=reason, skipped_samples=self.skipped,
+        )
+        s.header.stamp = state.header.stamp
+        self.status_pub.publish(s)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point: ``controller --ros-args --params-file pitch.yaml``."""
+    return run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
