@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
+from trms_sim.figures import save_figure
 
 SIMULATOR = "trms_sim.nodes.simulator"
 CONTROLLER = "trms_control.nodes.controller"
@@ -133,11 +134,4 @@ def plot_closed_loop(rec: Recording, path: Path) -> Path:
     axes[2].set_ylabel("voltage [V]")
     axes[2].set_xlabel("time [s]")
     axes[2].legend(loc="best")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    fig.suptitle("TRMS closed loop over DDS (lock-step): FOPID pitch, IOPID yaw")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, axes, "TRMS closed loop over DDS (lock-step): FOPID pitch, IOPID yaw", path)

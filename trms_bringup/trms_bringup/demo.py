@@ -20,6 +20,7 @@ import yaml
 from trms_bringup.closed_loop import plot_closed_loop, run_closed_loop
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 from trms_control.metrics import StepMetrics, step_metrics
+from trms_sim.figures import save_figure
 
 DEFAULT_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_open_loop.yaml"))
 CLOSED_LOOP_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_closed_loop.yaml"))
@@ -91,14 +92,7 @@ def plot(data: dict[str, np.ndarray], path: Path) -> Path:
     axes[2].plot(data["t"], data["yaw"])
     axes[2].set_ylabel("yaw [rad]")
     axes[2].set_xlabel("time [s]")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    fig.suptitle("TRMS simulator, open-loop steps (over DDS, lock-step)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, axes, "TRMS simulator, open-loop steps (over DDS, lock-step)", path)
 
 
 def closed_loop_metrics(rec, config: dict) -> dict[str, StepMetrics]:

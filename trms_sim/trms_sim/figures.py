@@ -16,7 +16,7 @@ import numpy as np
 from .integrate import Trajectory, simulate
 from .params import ModelParams, default_params
 
-__all__ = ["FigureRun", "STEP_TIME_S", "step_input", "figure_runs", "plot_figures", "main"]
+__all__ = ["FigureRun", "STEP_TIME_S", "step_input", "figure_runs", "plot_figures", "save_figure", "main"]
 
 STEP_TIME_S = 1.0  # s, when the step is applied
 DT = 0.01  # s
@@ -68,6 +68,20 @@ def figure_runs(params: ModelParams | None = None, duration_s: float = 60.0) -> 
     }
 
 
+def save_figure(fig, axes, title: str, path: Path) -> Path:
+    """Grid every axis, title the figure, write it as PNG (100 dpi) and close it."""
+    import matplotlib.pyplot as plt
+
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def plot_figures(out_dir: Path, params: ModelParams | None = None, duration_s: float = 60.0) -> list[Path]:
     """Write one PNG per figure (pitch and yaw against time) into ``out_dir``; return the paths."""
     import matplotlib
@@ -86,14 +100,8 @@ def plot_figures(out_dir: Path, params: ModelParams | None = None, duration_s: f
         ax_y.set_ylabel("yaw [rad]")
         ax_y.set_xlabel("time [s]")
         for ax in (ax_p, ax_y):
-            ax.grid(True, alpha=0.3)
             ax.legend(loc="best")
-        fig.suptitle(title)
-        fig.tight_layout()
-        path = out_dir / f"{key}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, (ax_p, ax_y), title, out_dir / f"{key}.png"))
     return paths
 
 
