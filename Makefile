@@ -20,6 +20,7 @@ lint: setup
 bench: setup
 	@$(PY) benchmarks/bench_simulation.py
 	@$(PY) benchmarks/bench_controller.py
+	@$(PY) benchmarks/bench_identification.py
 	@$(PY) benchmarks/bench_closed_loop.py
 
 figures: setup
