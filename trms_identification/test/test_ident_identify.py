@@ -87,3 +87,21 @@ def test_output_error_recovers_the_lightly_damped_third_order_elevation_model():
     assert_allclose(np.squeeze(m.tf.den[0][0]), [0.2182, 0.2785, 0.8832, 1.0], rtol=0.01)
     assert np.squeeze(m.tf.num[0][0]) == pytest.approx(136.84, rel=0.01)
     assert_allclose(np.sort_complex(ct.poles(m.tf)), np.sort_complex(ct.poles(true)), atol=0.01)
+
+
+def test_armax_recovers_a_known_system_with_coloured_noise_where_arx_is_biased():
+    from trms_identification.identify import armax
+
+    rng = np.random.default_rng(5)
+    u = prbs(8000, 0.05, seed=9)
+    a, b, c = [1.0, -1.5, 0.7], [0.5, 0.3], [1.0, 0.8]
+    e = 0.3 * rng.standard_normal(u.size)
+    y = signal.lfilter(np.concatenate([[0.0], b]), a, u) + signal.lfilter(c, a, e)
+    m = armax(u, y, 2, 2, 1, 1, DT)
+    assert_allclose(m.a, a, atol=0.02)
+    assert_allclose(m.b, b, atol=0.02)
+    assert_allclose(m.c, c, atol=0.05)
+    biased = arx(u, y, 2, 2, 1, DT)
+    assert np.max(np.abs(biased.a - a)) > 3 * np.max(np.abs(m.a - a))
+    r = residual_analysis(y - m.predict(u, y), u)
+    assert np.sum(np.abs(r.auto[1:]) > r.bound) <= 2  # 25 lags at a 99 % bound: one or two by chance

@@ -9,14 +9,14 @@ identifiable from it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
 from scipy import linalg, optimize, signal
 
 __all__ = ["IdentificationError", "fit_percent", "Residuals", "residual_analysis", "information_criteria",
-           "ArxModel", "arx", "OutputErrorModel", "output_error", "d2c"]
+           "ArxModel", "arx", "ArmaxModel", "armax", "OutputErrorModel", "output_error", "d2c"]
 
 
 class IdentificationError(ValueError):
@@ -129,6 +129,50 @@ def arx(u: np.ndarray, y: np.ndarray, na: int, nb: int, nk: int, dt: float) -> A
     phi = np.array(rows)
     theta, *_ = np.linalg.lstsq(phi, y[start:], rcond=None)
     return ArxModel(np.concatenate([[1.0], theta[:na]]), theta[na:], nk, dt)
+
+
+@dataclass(frozen=True)
+class ArmaxModel(ArxModel):
+    """``A(q) y = B(q) u(t - nk) + C(q) e``; ``c`` = [1, c1..cnc]."""
+
+    c: np.ndarray = field(default_factory=lambda: np.array([1.0]))
+
+    def predict(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """One-step-ahead prediction ``yhat = (1 - A/C) y + (B/C) u``."""
+        num = np.concatenate([np.zeros(self.nk), self.b])
+        n = max(self.a.size, self.c.size)
+        a = np.concatenate([self.a, np.zeros(n - self.a.size)])
+        c = np.concatenate([self.c, np.zeros(n - self.c.size)])
+        return signal.lfilter(c - a, self.c, np.asarray(y, float)) + signal.lfilter(num, self.c, np.asarray(u, float))
+
+
+def armax(u: np.ndarray, y: np.ndarray, na: int, nb: int, nc: int, nk: int, dt: float, *, iterations: int = 30) -> ArmaxModel:
+    """ARMAX [na nb nc nk] by a prediction-error method: extended least squares from the ARX start,
+    then Gauss-Newton on the prediction error (gradient by filtering the regressors through 1/C)."""
+    u, y = _check(u, y, na + nb + nc)
+    start = max(na, nb + nk - 1, nc)
+    m = arx(u, y, na, nb, nk, dt)
+    a, b, c = m.a, m.b, np.concatenate([[1.0], np.zeros(nc)])
+
+    def split(theta):
+        return np.concatenate([[1.0], theta[:na]]), theta[na:na + nb], np.concatenate([[1.0], theta[na + nb:]])
+
+    for _ in range(iterations):
+        e = y - ArmaxModel(a, b, nk, dt, c).predict(u, y)
+        # regressors filtered through 1/C: the gradient of the prediction error
+        yf, uf, ef = (signal.lfilter([1.0], c, v) for v in (y, u, e))
+        phi = np.array([np.concatenate([-yf[k - na:k][::-1] if na else [], uf[k - nk - nb + 1:k - nk + 1][::-1],
+                                        ef[k - nc:k][::-1] if nc else []]) for k in range(start, y.size)])
+        step, *_ = np.linalg.lstsq(phi, e[start:], rcond=None)
+        current = np.concatenate([a[1:], b, c[1:]])
+        a_new, b_new, c_new = split(current + step)
+        while nc and not np.all(np.abs(np.roots(c_new)) < 1.0):  # keep C minimum phase: halve the step
+            step = step / 2
+            a_new, b_new, c_new = split(current + step)
+        a, b, c = a_new, b_new, c_new
+        if np.linalg.norm(step) < 1e-10:
+            break
+    return ArmaxModel(a, b, nk, dt, c)
 
 
 @dataclass(frozen=True)
