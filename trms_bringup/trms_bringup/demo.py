@@ -17,14 +17,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from trms_bringup.closed_loop import plot_closed_loop, run_closed_loop
+from trms_bringup.closed_loop import SIMULATOR, plot_closed_loop, run_closed_loop
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 from trms_control.metrics import StepMetrics, step_metrics
 from trms_sim.figures import save_figure
 
 DEFAULT_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_open_loop.yaml"))
 CLOSED_LOOP_CONFIG = Path(str(resources.files("trms_bringup") / "data" / "demo_closed_loop.yaml"))
-SIMULATOR = "trms_sim.nodes.simulator"
 OPEN_LOOP = "trms_bringup.nodes.open_loop"
 
 
