@@ -23,7 +23,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-
+            "recorder = trms_identification.nodes.recorder:main",
+            "player = trms_identification.nodes.player:main",
+            "trms-bag-to-csv = trms_identification.cli:bag_to_csv_main",
+            "trms-identify = trms_identification.cli:identify_main",
         ],
     },
 )

@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AxisSetpoint.msg"
   "msg/ControllerStatus.msg"
   "srv/ResetSim.srv"
+  "srv/StartRecording.srv"
+  "srv/StopRecording.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

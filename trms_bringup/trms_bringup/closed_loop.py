@@ -22,6 +22,7 @@ from trms_sim.figures import save_figure
 SIMULATOR = "trms_sim.nodes.simulator"
 CONTROLLER = "trms_control.nodes.controller"
 SETPOINTS = "trms_control.nodes.setpoint_generator"
+RECORDER = "trms_identification.nodes.recorder"
 NODE_NAMES = {"pitch_controller": "trms_pitch_controller", "yaw_controller": "trms_yaw_controller"}
 
 
@@ -33,6 +34,7 @@ class Recording:
     status: dict[str, dict[str, np.ndarray]]
     actions: list[tuple[float, str, dict, list[Any]]] = field(default_factory=list)
     wall_s: float = 0.0
+    bag: Path | None = None  # the rosbag2 bag the recorder node wrote, when asked for
 
 
 def _collect(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -41,8 +43,14 @@ def _collect(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]
 
 
 def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None, timeout_s: float = 600.0,
-                    actions: list[tuple[float, str, dict]] | None = None) -> Recording:
-    """Run the graph for ``config['duration_s']`` of plant time; ``actions`` are (t_s, node key, {param: value})."""
+                    actions: list[tuple[float, str, dict]] | None = None, bag: Path | None = None,
+                    storage: str = "mcap") -> Recording:
+    """Run the graph for ``config['duration_s']`` of plant time; ``actions`` are (t_s, node key, {param: value}).
+
+    With ``bag``, the recorder node (``trms_identification.nodes.recorder``) records every topic of
+    the experiment to that new bag folder, with the set-point profile, the controllers' parameters
+    and the model file as the experiment's metadata, and closes it at the end.
+    """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -67,7 +75,7 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
 
     def on_state(m: PlantState) -> None:
         t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-        if not states or t > states[-1][0]:
+        if (not states or t > states[-1][0]) and t <= duration + 1e-9:
             states.append((t, m.pitch, m.yaw, m.pitch_rate, m.yaw_rate, m.u_main, m.u_tail))
 
     def on_status(axis: str):
@@ -79,11 +87,13 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
         return cb
 
     node.create_subscription(PlantState, "trms/state", on_state, qos)
-    for axis in ("pitch", "yaw"):
+    for axis in ("pitch", "yaw") if bag is None else ():  # with a bag, the recording is read back from it
         node.create_subscription(ControllerStatus, f"trms/controller/{axis}/status", on_status(axis), qos)
     done_actions = []
     graph = Graph(out_dir / "logs", env)
     try:
+        if bag is not None:
+            _start_recorder(graph, node, executor, config, Path(bag), storage, started + timeout_s)
         # the simulator holds t = 0 until commands arrive: start the rest once the recorder hears it,
         # so that the recording starts at t = 0
         graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"])))
@@ -106,13 +116,65 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
                 raise TimeoutError(f"the closed loop reached t = {states[-1][0] if states else 0:.2f} s of {duration:g} s "
                                    f"within {timeout_s:g} s; logs in {graph.run_dir}")
             graph.check_alive()
+        if bag is not None:  # the recorder ends itself once the experiment's last sample is in
+            while graph.procs["recorder"].poll() is None:
+                executor.spin_once(timeout_sec=0.05)
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the recorder did not finish within {timeout_s:g} s; logs in {graph.run_dir}")
+            graph.check_alive()
     finally:
         graph.stop()
         executor.shutdown()
         node.destroy_node()
         ctx.try_shutdown()
-    return Recording(_collect(states, state_names), {a: _collect(r, status_names) for a, r in status.items()},
-                     done_actions, time.monotonic() - started)
+    wall = time.monotonic() - started
+    if bag is not None:
+        return recording_from_bag(Path(bag), done_actions, wall)
+    return Recording(_collect(states, state_names), {a: _collect(r, status_names) for a, r in status.items()}, done_actions, wall)
+
+
+def recording_from_bag(bag: Path, actions: list | None = None, wall_s: float = 0.0) -> Recording:
+    """The :class:`Recording` of a closed-loop bag, read back with rosbags (one sample per plant time)."""
+    from trms_identification.bag import read_topics
+
+    topics = read_topics(bag, ["/trms/state", "/trms/controller/pitch/status", "/trms/controller/yaw/status"])
+
+    def first_of_each_stamp(cols: dict[str, np.ndarray], mask: np.ndarray | None = None) -> np.ndarray:
+        idx = np.flatnonzero(mask) if mask is not None else np.arange(cols["t"].size)
+        t = cols["t"][idx]
+        return idx[np.concatenate([[True], np.diff(t) > 0])] if t.size else idx
+
+    st = topics["/trms/state"]
+    i = first_of_each_stamp(st)
+    state = {n: st[n][i] for n in ("t", "pitch", "yaw", "pitch_rate", "yaw_rate", "u_main", "u_tail")}
+    status = {}
+    for axis in ("pitch", "yaw"):
+        c = topics[f"/trms/controller/{axis}/status"]
+        j = first_of_each_stamp(c, c["active"] > 0)
+        status[axis] = {"t": c["t"][j], "setpoint": c["setpoint"][j], "measurement": c["measurement"][j], "output": c["output"][j],
+                        "p": c["p_term"][j], "i": c["i_term"][j], "d": c["d_term"][j], "ff": c["ff_term"][j],
+                        "saturated": c["saturated"][j]}
+    return Recording(state, status, list(actions or []), wall_s, bag)
+
+
+def _start_recorder(graph: Graph, node: Any, executor: Any, config: dict, bag: Path, storage: str, deadline: float) -> None:
+    """Start the recorder node and wait until it subscribes to the experiment's topics."""
+    meta = {
+        "bag_path": str(bag),
+        "storage": storage,
+        "stop_at_s": float(config["duration_s"]),
+        "rig": "trms_sim",
+        "profile": yaml.safe_dump(config["setpoints"], sort_keys=False),
+        "model_file": str(config["simulator"].get("model_file", "") or "feedback_33_220 (default)"),
+        "controller_parameters": yaml.safe_dump({k: config[k] for k in NODE_NAMES}, sort_keys=False),
+    }
+    graph.start(NodeSpec(RECORDER, "recorder", meta))
+    while not (node.count_subscribers("/trms/state") >= 2 and node.count_subscribers("/trms/controller/yaw/status") >= 1
+               and node.count_subscribers("/clock") >= 1 and node.count_subscribers("/trms/rotor_voltage") >= 1):
+        executor.spin_once(timeout_sec=0.05)
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"the recorder did not subscribe in time; logs in {graph.run_dir}")
 
 
 def plot_closed_loop(rec: Recording, path: Path) -> Path:

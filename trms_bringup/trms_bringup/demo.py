@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import shutil
 import time
 from importlib import resources
 from pathlib import Path
@@ -121,6 +122,17 @@ def summarise_closed_loop(rec, config: dict, metrics: dict[str, StepMetrics]) ->
     return "\n".join(lines)
 
 
+def describe_bag(bag: Path) -> str:
+    """One line on a bag as an independent reader (rosbags' AnyReader) sees it."""
+    from rosbags.highlevel import AnyReader
+
+    from trms_identification.bag import typestore
+
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        topics = ", ".join(f"{c.topic} {c.msgcount}" for c in reader.connections)
+        return f"{bag} ({reader.message_count} messages, {reader.duration * 1e-9:.2f} s: {topics})"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``trms-demo`` (``make demo``)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -128,13 +140,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", type=Path, default=None, help="the demo's YAML (default: the packaged closed- or open-loop file)")
     ap.add_argument("--out", type=Path, default=Path("demo-output"), help="folder for the CSV, the plot and the node logs")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of the experiment, s")
+    ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage of the recorded bag")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain of the run (default: a random free-standing one)")
     args = ap.parse_args(argv)
     if not args.open_loop:
         config = yaml.safe_load((args.config or CLOSED_LOOP_CONFIG).read_text())
-        rec = run_closed_loop(config, args.out, domain_id=args.domain_id, timeout_s=args.timeout)
+        bag = args.out / "bag"
+        if bag.exists():  # the demo's own output of an earlier run
+            shutil.rmtree(bag)
+        rec = run_closed_loop(config, args.out, domain_id=args.domain_id, timeout_s=args.timeout, bag=bag, storage=args.storage)
         print(summarise_closed_loop(rec, config, closed_loop_metrics(rec, config)))
         print(f"  plot: {plot_closed_loop(rec, args.out / 'closed_loop.png')}")
+        print(f"  recorded: {describe_bag(bag)}")
         return 0
     config = yaml.safe_load((args.config or DEFAULT_CONFIG).read_text())
     data, wall = run_open_loop(config, args.out, timeout_s=args.timeout, domain_id=args.domain_id)

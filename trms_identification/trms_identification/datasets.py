@@ -11,12 +11,14 @@ missing column, a non-numeric or NaN value, or a time axis that goes backwards i
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["REQUIRED_COLUMNS", "DatasetError", "DataReport", "Dataset", "load_csv", "resample"]
+__all__ = ["REQUIRED_COLUMNS", "DatasetError", "DataReport", "Dataset", "from_columns", "load", "load_bag", "load_csv", "resample",
+           "write_csv"]
 
 REQUIRED_COLUMNS = ("t", "u_main", "u_tail", "pitch", "yaw")
 
@@ -110,25 +112,42 @@ def load_csv(path: str | Path, *, dt: float = 0.01) -> Dataset:
                 raise DatasetError(f"{src}: line {i} is not all numbers: {r!r}") from None
         raise DatasetError(f"{src}: rows of different lengths") from None
     cols = {name: data[:, i] for i, name in enumerate(header)}
+    return from_columns(src, cols, dt=dt, rows=lambda a, b: f"line {a + 2}" if a == b else f"lines {a + 2}-{b + 2}")
+
+
+def from_columns(src: str, cols: dict[str, np.ndarray], *, dt: float = 0.01,
+                 rows: Callable[[int, int], str] = lambda a, b: f"sample {a}" if a == b else f"samples {a}-{b}") -> Dataset:
+    """A :class:`Dataset` from named columns (``t, u_main, u_tail, pitch, yaw`` and extras) of any source.
+
+    ``u_main``/``u_tail`` at row k are the voltages held from ``t[k]`` to ``t[k+1]``; ``rows(a, b)``
+    names rows a..b of the source in messages.
+    """
+    missing = [c for c in REQUIRED_COLUMNS if c not in cols]
+    if missing:
+        raise DatasetError(f"{src}: missing column(s) {', '.join(missing)} (has {', '.join(cols)})")
+    if len(cols["t"]) < 2:
+        raise DatasetError(f"{src}: fewer than 2 samples")
     for name in REQUIRED_COLUMNS:
         bad = _runs(~np.isfinite(cols[name]))
         if bad:
-            where = ", ".join(f"lines {a + 2}-{b + 2}" for a, b in bad[:3])
+            where = ", ".join(rows(a, b) for a, b in bad[:3])
             raise DatasetError(f"{src}: column {name!r} has NaN or infinite values ({where}{', ...' if len(bad) > 3 else ''})")
     t = cols["t"]
     dts = np.diff(t)
     back = np.flatnonzero(dts < 0)
     if back.size:
         i = int(back[0])
-        raise DatasetError(f"{src}: the time axis goes backwards at line {i + 3} ({t[i]:.6g} s -> {t[i + 1]:.6g} s)")
+        raise DatasetError(f"{src}: the time axis goes backwards at {rows(i + 1, i + 1)} ({t[i]:.6g} s -> {t[i + 1]:.6g} s)")
     keep = np.concatenate([[True], dts > 0])
     duplicates = int(np.sum(~keep))
     t = t[keep]
+    if t.size < 2:
+        raise DatasetError(f"{src}: fewer than 2 distinct time stamps")
     cols = {k: v[keep] for k, v in cols.items()}
     src_dt = float(np.median(np.diff(t)))
     gap_idx = np.flatnonzero(np.diff(t) > 1.5 * src_dt)
     gaps = [(float(t[i]), float(t[i + 1])) for i in gap_idx]
-    do_resample = abs(src_dt - dt) > 1e-9 or bool(gaps)
+    do_resample = abs(src_dt - dt) > 1e-9 or bool(gaps) or bool(np.any(np.abs(np.diff(t) - src_dt) > 1e-6 * src_dt + 1e-9))
     data_cols = {k: v for k, v in cols.items() if k != "t"}
     if do_resample:
         t, data_cols = resample(t, data_cols, dt, held=("u_main", "u_tail"))
@@ -137,3 +156,68 @@ def load_csv(path: str | Path, *, dt: float = 0.01) -> Dataset:
     y = np.column_stack([data_cols["pitch"], data_cols["yaw"]])
     extras = {k: v for k, v in data_cols.items() if k not in REQUIRED_COLUMNS}
     return Dataset(t, u, y, extras, dt, report)
+
+
+STATE_TOPIC = "/trms/state"
+SETPOINT_TOPICS = {"pitch_ref": "/trms/setpoint/pitch", "yaw_ref": "/trms/setpoint/yaw"}
+
+
+def load_bag(path: str | Path, *, dt: float = 0.01, state_topic: str = STATE_TOPIC) -> Dataset:
+    """A recorded experiment (rosbag2 folder) as a :class:`Dataset` at ``dt`` (s).
+
+    Samples are the plant states (header stamps; a re-published state is a duplicate and counted).
+    A state carries the voltage applied during the period that *ends* at it, so the input held
+    from ``t[k]`` on is the one the state at ``t[k+1]`` reports (the last sample repeats its
+    predecessor's). Extras: rates, rotor states, and the set-points ``pitch_ref``/``yaw_ref`` (held
+    from their stamps) when the bag has them.
+    """
+    from trms_identification.bag import BagError, read_topics
+
+    p = Path(path)
+    try:
+        topics = read_topics(p, [state_topic])
+        st = topics[state_topic]
+    except BagError as exc:
+        raise DatasetError(str(exc)) from exc
+    if st["t"].size < 2:
+        raise DatasetError(f"{p}: {state_topic} has {st['t'].size} message(s); at least 2 are needed")
+    t = st["t"]
+    keep = np.concatenate([[True], np.diff(t) != 0])  # drop re-published states before shifting the inputs
+    cols = {k: v[keep] for k, v in st.items() if k not in ("bag_t", "has_rotor_states", "rejected_commands", "clipped_commands")}
+    for name in ("u_main", "u_tail"):
+        v = cols[name]
+        cols[name] = np.concatenate([v[1:], v[-1:]])
+    try:
+        refs = read_topics(p, list(SETPOINT_TOPICS.values()))
+    except BagError:
+        refs = {}
+    for name, topic in SETPOINT_TOPICS.items():
+        sp = refs.get(topic)
+        if sp is not None and sp["t"].size:
+            idx = np.searchsorted(sp["t"], cols["t"] + 1e-9, side="right") - 1
+            cols[name] = np.where(idx >= 0, sp["value"][np.clip(idx, 0, None)], np.nan)
+    ds = from_columns(str(p), cols, dt=dt, rows=lambda a, b: f"{state_topic} message{'' if a == b else 's'} {a}"
+                      + ("" if a == b else f"-{b}"))
+    object.__setattr__(ds, "report", DataReport(ds.report.source, ds.report.samples, ds.report.source_dt_s,
+                                               ds.report.duplicates + int(np.sum(~keep)), ds.report.gaps, ds.report.resampled))
+    return ds
+
+
+def load(path: str | Path, *, dt: float = 0.01) -> Dataset:
+    """A bag folder (or ``.mcap``/``.db3`` file) or an interchange CSV file as a :class:`Dataset`."""
+    p = Path(path)
+    if p.is_dir():
+        return load_bag(p, dt=dt)
+    if p.suffix in (".mcap", ".db3"):
+        return load_bag(p.parent, dt=dt)
+    return load_csv(p, dt=dt)
+
+
+def write_csv(ds: Dataset, path: str | Path) -> Path:
+    """Write a dataset as an interchange CSV (``t, u_main, u_tail, pitch, yaw``, then the extras)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    names = ["t", "u_main", "u_tail", "pitch", "yaw", *ds.extras]
+    cols = [ds.t, ds.u[:, 0], ds.u[:, 1], ds.y[:, 0], ds.y[:, 1], *ds.extras.values()]
+    np.savetxt(p, np.column_stack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    return p

@@ -18,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from trms_interfaces.msg import PlantState, RotorVoltage
-from trms_sim.nodes.runtime import declare, run_node, seconds_from_stamp, stamp_key
+from trms_sim.nodes.runtime import declare, publisher_qos, run_node, seconds_from_stamp, stamp_key
 
 QOS_DEPTH = 50
 
@@ -45,7 +45,7 @@ class OpenLoopExperiment(Node):
         if any(b <= a for a, b in zip(self.times, self.times[1:])):
             raise ValueError(f"times_s must increase strictly, got {self.times}")
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub = self.create_publisher(RotorVoltage, command_topic, qos)
+        self.pub = self.create_publisher(RotorVoltage, command_topic, publisher_qos())
         self.create_subscription(PlantState, state_topic, self._on_state, qos)
         self.rows: list[tuple[float, ...]] = []
         self._last_key = -1

@@ -27,7 +27,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trms_control.controller import ControllerConfig, ControllerConfigError, PIDController
 from trms_interfaces.msg import AxisSetpoint, ControllerStatus, PlantState, RotorVoltage
 from trms_sim.errors import TrmsSimError
-from trms_sim.nodes.runtime import declare, run_node, seconds_from_stamp, stamp_key
+from trms_sim.nodes.runtime import declare, publisher_qos, run_node, seconds_from_stamp, stamp_key
 from trms_sim.params import load_params
 
 QOS_DEPTH = 50
@@ -85,8 +85,8 @@ class ControllerNode(Node):
 
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.channel = RotorVoltage.CHANNEL_MAIN if self.axis == "pitch" else RotorVoltage.CHANNEL_TAIL
-        self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", qos)
-        self.status_pub = self.create_publisher(ControllerStatus, f"trms/controller/{self.axis}/status", qos)
+        self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", publisher_qos())
+        self.status_pub = self.create_publisher(ControllerStatus, f"trms/controller/{self.axis}/status", publisher_qos())
         self.create_subscription(PlantState, "trms/state", self._on_state, qos)
         self.create_subscription(AxisSetpoint, f"trms/setpoint/{self.axis}", self._on_setpoint, qos)
         self.create_timer(0.05, self._on_watchdog)

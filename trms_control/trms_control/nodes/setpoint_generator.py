@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from trms_control.profiles import profiles_from_mapping
 from trms_interfaces.msg import AxisSetpoint, PlantState, RotorVoltage
-from trms_sim.nodes.runtime import declare, run_node, seconds_from_stamp
+from trms_sim.nodes.runtime import declare, publisher_qos, run_node, seconds_from_stamp
 
 QOS_DEPTH = 50
 AXES = {"pitch": AxisSetpoint.AXIS_PITCH, "yaw": AxisSetpoint.AXIS_YAW}
@@ -44,8 +44,8 @@ class SetpointGenerator(Node):
         except ValueError as exc:
             self.get_logger().error(f"no profiles loaded: {exc}; set a valid profile_file or profiles_yaml")
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", qos) if self.mode == "open_loop" else None
-        self.sp_pubs = {a: self.create_publisher(AxisSetpoint, f"trms/setpoint/{a}", qos) for a in AXES}
+        self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", publisher_qos()) if self.mode == "open_loop" else None
+        self.sp_pubs = {a: self.create_publisher(AxisSetpoint, f"trms/setpoint/{a}", publisher_qos()) for a in AXES}
         self.create_subscription(PlantState, state_topic, self._on_state, qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 

@@ -11,8 +11,18 @@ from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["declare", "stamp_from_seconds", "seconds_from_stamp", "run_node"]
+__all__ = ["declare", "publisher_qos", "stamp_from_seconds", "seconds_from_stamp", "run_node"]
+
+QOS_DEPTH = 50
+
+
+def publisher_qos(depth: int = QOS_DEPTH) -> QoSProfile:
+    """QoS of every TRMS data publisher: reliable, and transient-local so that a recorder that joins
+    late (it discovers a publisher some ms after the publisher starts) still gets the first messages.
+    Volatile subscribers (the nodes, ``ros2 topic echo``) match it as well."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def declare(

@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from trms_interfaces.msg import PlantState, RotorVoltage
 from trms_interfaces.srv import ResetSim
 from trms_sim.errors import TrmsSimError
-from trms_sim.nodes.runtime import declare, run_node, seconds_from_stamp, stamp_from_seconds, stamp_key
+from trms_sim.nodes.runtime import declare, publisher_qos, run_node, seconds_from_stamp, stamp_from_seconds, stamp_key
 from trms_sim.params import load_config
 from trms_sim.plant import CHANNELS, CommandGate, PlantSimulator, Reading
 
@@ -145,11 +145,11 @@ class SimulatorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self.state_pub = self.create_publisher(PlantState, state_topic, qos)
+        self.state_pub = self.create_publisher(PlantState, state_topic, publisher_qos())
         self.create_subscription(RotorVoltage, command_topic, self._on_command, qos)
         self.create_service(ResetSim, "~/reset", self._on_reset)
         if self.clock_mode == "simulated":
-            self.clock_pub = self.create_publisher(Clock, "/clock", qos)
+            self.clock_pub = self.create_publisher(Clock, "/clock", publisher_qos())
             self.create_timer(min(STARTUP_REPUBLISH_S, self.lockstep_timeout_s / 4), self._on_lockstep_watchdog)
         else:
             self.create_timer(1.0 / rate_hz, self._on_tick)

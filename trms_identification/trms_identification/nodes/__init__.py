@@ -1,0 +1,1 @@
+"""rclpy nodes of trms_identification: the recorder and the player."""
