@@ -22,6 +22,7 @@ bench: setup
 	@$(PY) benchmarks/bench_controller.py
 	@$(PY) benchmarks/bench_identification.py
 	@$(PY) benchmarks/bench_closed_loop.py
+	@$(PY) benchmarks/bench_bag.py
 
 figures: setup
 	@$(PY) -m trms_sim.figures --out figures

@@ -14,9 +14,9 @@ The experiment's metadata (profile, controller parameters, model file, rig, star
 YAML in ``metadata.yaml``'s ``custom_data`` under ``trms_experiment`` and, from the first second
 on, in ``trms_experiment.yaml`` in the bag folder (so that a killed recording keeps it too).
 
-Reading (:func:`read_topics`) decodes messages of fixed layout (``PlantState``, ``RotorVoltage``,
-``AxisSetpoint``, ``Clock``) straight into NumPy arrays from the CDR bytes, and the others through
-``rosbags``' deserialiser.
+Reading (:func:`read_topics`) decodes messages made of a header, scalars and strings (every TRMS
+message, ``Clock``) straight from the CDR bytes into NumPy arrays, one structured view per group of
+messages with equal string lengths; other types go through ``rosbags``' deserialiser.
 """
 
 from __future__ import annotations
@@ -318,58 +318,100 @@ _BASE = {"float64": "f8", "float32": "f4", "int8": "i1", "uint8": "u1", "bool": 
 
 
 @lru_cache(maxsize=64)
-def _flat_fields(msgtype: str) -> tuple[tuple[str, str], ...] | None:
-    """(name, numpy code) of a header-first message whose other fields are fixed-size scalars, else None."""
-    fields = typestore().fielddefs[msgtype][1]
-    if not fields:
-        return None
-    first = fields[0][1]
-    if first[0].name != "NAME" or first[1] not in ("std_msgs/msg/Header", "builtin_interfaces/msg/Time"):
-        return None
-    out = []
-    for name, (kind, spec) in fields[1:]:
-        if kind.name != "BASE" or spec[0] not in _BASE or spec[1] != 0:
+def _plan(msgtype: str) -> tuple[tuple[str, str], ...] | None:
+    """(name, numpy code or "str") of each CDR field of a message made of a header/stamp, scalars and strings; else None."""
+    out: list[tuple[str, str]] = []
+    for i, (name, (kind, spec)) in enumerate(typestore().fielddefs[msgtype][1]):
+        if i == 0 and kind.name == "NAME" and spec == "std_msgs/msg/Header":
+            out += [("sec", "i4"), ("nanosec", "u4"), ("frame_id", "str")]
+        elif i == 0 and kind.name == "NAME" and spec == "builtin_interfaces/msg/Time":
+            out += [("sec", "i4"), ("nanosec", "u4")]
+        elif kind.name == "BASE" and spec[0] == "string" and spec[1] == 0:
+            out.append((name, "str"))
+        elif kind.name == "BASE" and spec[0] in _BASE and spec[1] == 0:
+            out.append((name, _BASE[spec[0]]))
+        else:
             return None
-        out.append((name, _BASE[spec[0]]))
     return tuple(out)
 
 
-def _layout(msgtype: str, frame_len: int, little: bool) -> np.dtype:
-    """Structured dtype of a whole CDR message (encapsulation header included) of a flat type."""
-    fields = _flat_fields(msgtype)
-    assert fields is not None
+@lru_cache(maxsize=64)
+def _segments(msgtype: str) -> tuple[tuple[int, ...], ...]:
+    """Per run of fixed-size fields before each string (and after the last): end position for each start mod 8."""
+    plan = _plan(msgtype)
+    assert plan is not None
+    runs: list[list[int]] = [[]]
+    for _, code in plan:
+        if code == "str":
+            runs.append([])
+        else:
+            runs[-1].append(int(code[1]))
+    table = []
+    for sizes in runs:
+        ends = []
+        for start in range(8):
+            pos = start
+            for size in sizes:
+                pos = (pos + size - 1) // size * size + size
+            ends.append(pos - start)
+        table.append(tuple(ends))
+    return tuple(table)
+
+
+def _string_lengths(segments: tuple[tuple[int, ...], ...], raw: bytes, fmt: str) -> tuple[int, ...]:
+    pos, lens = 0, []
+    for seg in segments[:-1]:
+        pos += seg[pos & 7]
+        pos = (pos + 3) & ~3
+        (n,) = struct.unpack_from(fmt, raw, 4 + pos)
+        lens.append(n)
+        pos += 4 + n
+    return tuple(lens)
+
+
+def _layout(msgtype: str, lens: tuple[int, ...], little: bool, size: int) -> tuple[np.dtype, list[str]]:
+    """Structured dtype of whole CDR messages (encapsulation included) of one set of string lengths."""
     e = "<" if little else ">"
-    names, formats, offsets = ["sec", "nanosec"], [e + "i4", e + "u4"], [4, 8]
-    has_header = typestore().fielddefs[msgtype][1][0][1][1] == "std_msgs/msg/Header"
-    pos = 8 + (4 + frame_len if has_header else 0)  # relative to the CDR payload (after 4 bytes)
-    for name, code in fields:
-        size = int(code[1])
-        pos = (pos + size - 1) // size * size
+    names, formats, offsets = [], [], []
+    pos, k = 0, 0
+    for name, code in _plan(msgtype):
+        if code == "str":
+            pos = (pos + 3) & ~3
+            pos += 4 + lens[k]
+            k += 1
+            continue
+        width = int(code[1])
+        pos = (pos + width - 1) // width * width
         names.append(name)
         formats.append(e + code)
         offsets.append(4 + pos)
-        pos += size
-    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + pos})
+        pos += width
+    if 4 + pos > size:
+        raise BagError(f"{msgtype}: message of {size} bytes is shorter than its layout ({4 + pos} bytes)")
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": size}), names
 
 
-def _decode_flat(msgtype: str, raws: list[bytes]) -> dict[str, np.ndarray]:
-    has_header = typestore().fielddefs[msgtype][1][0][1][1] == "std_msgs/msg/Header"
-    groups: dict[tuple[int, bool, int], list[int]] = {}
+def _decode_fast(msgtype: str, raws: list[bytes]) -> dict[str, np.ndarray]:
+    """Numeric fields of messages of a :func:`_plan` type, decoded by NumPy per group of equal layout."""
+    segments = _segments(msgtype)
+    one_layout = len(segments) == 1
+    groups: dict[tuple, list[int]] = {}
     for i, r in enumerate(raws):
-        flen = struct.unpack_from("<I" if r[1] == 1 else ">I", r, 12)[0] if has_header else 0
-        groups.setdefault((flen, r[1] == 1, len(r)), []).append(i)
-    names = ["sec", "nanosec"] + [n for n, _ in _flat_fields(msgtype)]
+        little = r[1] == 1
+        lens = () if one_layout else _string_lengths(segments, r, "<I" if little else ">I")
+        groups.setdefault((lens, little, len(r)), []).append(i)
+    names = [n for n, c in _plan(msgtype) if c != "str"]
     out = {n: np.empty(len(raws), dtype=float) for n in names}
-    for (flen, little, size), idx in groups.items():
-        dt = _layout(msgtype, flen, little)
-        if size < dt.itemsize:
-            raise BagError(f"{msgtype}: message of {size} bytes is shorter than its layout ({dt.itemsize} bytes)")
-        dt = np.dtype({"names": dt.names, "formats": [dt.fields[n][0] for n in dt.names],
-                       "offsets": [dt.fields[n][1] for n in dt.names], "itemsize": size})
-        arr = np.frombuffer(b"".join(raws[i] for i in idx), dtype=dt)
-        sel = np.asarray(idx)
-        for n in names:
-            out[n][sel] = arr[n]
+    for (lens, little, size), idx in groups.items():
+        dt, _ = _layout(msgtype, lens, little, size)
+        arr = np.frombuffer(b"".join([raws[i] for i in idx]), dtype=dt)
+        if len(idx) == len(raws):
+            for n in names:
+                out[n][:] = arr[n]
+        else:
+            sel = np.asarray(idx)
+            for n in names:
+                out[n][sel] = arr[n]
     return out
 
 
@@ -424,7 +466,7 @@ def read_topics(bag: str | Path, topics: Iterable[str] | None = None) -> dict[st
     for t in wanted:
         msgtype = available[t]
         try:
-            cols = _decode_flat(msgtype, raws[t]) if _flat_fields(msgtype) else _decode_generic(msgtype, raws[t])
+            cols = _decode_fast(msgtype, raws[t]) if _plan(msgtype) is not None else _decode_generic(msgtype, raws[t])
         except (struct.error, ValueError, AssertionError) as exc:
             raise BagError(f"{p}: messages of {t} cannot be decoded ({exc})") from exc
         if "sec" in cols:
