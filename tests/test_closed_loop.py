@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+from rosbags.highlevel import AnyReader
 
 from trms_bringup.closed_loop import run_closed_loop
 from trms_bringup.demo import CLOSED_LOOP_CONFIG
+from trms_identification.bag import experiment_metadata, typestore
 
 pytestmark = pytest.mark.ros
 
@@ -21,7 +23,17 @@ def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_p
         (32.0, "pitch_controller", {"lambda": 3.0}),  # invalid: refused, nothing changes
         (34.0, "pitch_controller", {"band_low_rad_s": 10.0, "band_high_rad_s": 1.0}),
     ]
-    rec = run_closed_loop(config, tmp_path, domain_id=domain_id, actions=actions, timeout_s=300)
+    rec = run_closed_loop(config, tmp_path, domain_id=domain_id, actions=actions, timeout_s=300, bag=tmp_path / "bag")
+    # the recording is the recorder node's bag, read back: every topic complete from t = 0 to 50 s
+    # (at t = 0 more than once: the paused simulator publishes its state again until the recorder has every topic)
+    with AnyReader([rec.bag], default_typestore=typestore()) as reader:
+        stamps = {c.topic: {ts for _, ts, _ in reader.messages(connections=[c])} for c in reader.connections}
+        [cmd] = [c for c in reader.connections if c.topic == "/trms/rotor_voltage"]
+        commands = {(ts, reader.deserialize(raw, cmd.msgtype).channels) for _, ts, raw in reader.messages(connections=[cmd])}
+    assert all(len(stamps[t]) == 5001 for t in ("/trms/state", "/trms/controller/yaw/status", "/trms/setpoint/pitch", "/clock"))
+    assert len(commands) == 2 * 5001  # both channels of every sample
+    meta = experiment_metadata(rec.bag)
+    assert meta["controller_parameters"]["yaw_controller"]["kp"] == config["yaw_controller"]["kp"]
     t, s = rec.state["t"], rec.state
     assert len(t) == 5001 and t[0] == 0.0
 

@@ -51,7 +51,10 @@ def test_sigkill_loses_at_most_the_last_flush_period_and_the_rest_reads_back(ros
         raws = [bytes(raw) for _, _, raw in reader.messages()]
     assert experiment_metadata(bag)["rig"] == "kill test"
     by_bytes = {raw: i for i, (_, raw) in enumerate(seen)}
-    idx = [by_bytes[r] for r in raws]  # every recorded message is one the plant really published...
+    known = [r in by_bytes for r in raws]
+    first = known.index(True)
+    assert all(known[first:])  # (the recorder joined with the publisher's history: what came before this client matched)
+    idx = [by_bytes[r] for r in raws[first:]]  # every recorded message is one the plant really published...
     assert idx == list(range(idx[0], idx[0] + len(idx)))  # ...in order, without holes
     # everything that reached the recorder more than one flush period before the kill is on disk
     # (0.3 s more for the recorder's own delivery and work on this shared machine)

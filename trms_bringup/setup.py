@@ -25,6 +25,7 @@ setup(
         "console_scripts": [
             "open_loop_experiment = trms_bringup.nodes.open_loop:main",
             "trms-demo = trms_bringup.demo:main",
+            "trms-experiment = trms_bringup.experiments:main",
         ],
     },
 )

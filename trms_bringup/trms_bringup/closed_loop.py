@@ -23,6 +23,7 @@ SIMULATOR = "trms_sim.nodes.simulator"
 CONTROLLER = "trms_control.nodes.controller"
 SETPOINTS = "trms_control.nodes.setpoint_generator"
 RECORDER = "trms_identification.nodes.recorder"
+RELEASE_GRACE_S = 0.5
 NODE_NAMES = {"pitch_controller": "trms_pitch_controller", "yaw_controller": "trms_yaw_controller"}
 
 
@@ -95,8 +96,9 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
         if bag is not None:
             _start_recorder(graph, node, executor, config, Path(bag), storage, started + timeout_s)
         # the simulator holds t = 0 until commands arrive: start the rest once the recorder hears it,
-        # so that the recording starts at t = 0
-        graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"])))
+        # so that the recording starts at t = 0; with a bag, the simulator is also paused until the
+        # recorder has every topic
+        graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"], paused=bag is not None)))
         deadline = started + timeout_s
         while not states:
             executor.spin_once(timeout_sec=0.05)
@@ -106,6 +108,11 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
         graph.start(NodeSpec(CONTROLLER, "pitch_controller", dict(config["pitch_controller"]), NODE_NAMES["pitch_controller"]))
         graph.start(NodeSpec(CONTROLLER, "yaw_controller", dict(config["yaw_controller"]), NODE_NAMES["yaw_controller"]))
         graph.start(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+        if bag is not None:
+            release_when_recorded(graph, node, executor, {"/trms/state": 1, "/clock": 1, "/trms/rotor_voltage": 2,
+                                                          "/trms/setpoint/pitch": 1, "/trms/setpoint/yaw": 1,
+                                                          "/trms/controller/pitch/status": 1, "/trms/controller/yaw/status": 1},
+                                  deadline)
         while not states or states[-1][0] < duration - 1e-9:
             executor.spin_once(timeout_sec=0.05)
             if pending and states and states[-1][0] >= pending[0][0]:
@@ -158,19 +165,65 @@ def recording_from_bag(bag: Path, actions: list | None = None, wall_s: float = 0
 
 
 def _start_recorder(graph: Graph, node: Any, executor: Any, config: dict, bag: Path, storage: str, deadline: float) -> None:
-    """Start the recorder node and wait until it subscribes to the experiment's topics."""
+    """Start the recorder node for a closed-loop run (its metadata: profile, controllers, model file)."""
     meta = {
-        "bag_path": str(bag),
-        "storage": storage,
-        "stop_at_s": float(config["duration_s"]),
         "rig": "trms_sim",
         "profile": yaml.safe_dump(config["setpoints"], sort_keys=False),
         "model_file": str(config["simulator"].get("model_file", "") or "feedback_33_220 (default)"),
         "controller_parameters": yaml.safe_dump({k: config[k] for k in NODE_NAMES}, sort_keys=False),
     }
-    graph.start(NodeSpec(RECORDER, "recorder", meta))
-    while not (node.count_subscribers("/trms/state") >= 2 and node.count_subscribers("/trms/controller/yaw/status") >= 1
-               and node.count_subscribers("/clock") >= 1 and node.count_subscribers("/trms/rotor_voltage") >= 1):
+    start_recorder(graph, node, executor, bag, storage=storage, stop_at_s=float(config["duration_s"]), metadata=meta,
+                   deadline=deadline, wait_for=("/trms/state", "/trms/controller/yaw/status", "/clock", "/trms/rotor_voltage"))
+
+
+def release_when_recorded(graph: Graph, node: Any, executor: Any, topics: dict[str, int], deadline: float) -> None:
+    """Unpause the simulator once the recorder node has a message of every topic and sees its publishers.
+
+    ``topics`` maps each topic to its number of publishers (two controllers share the command topic).
+
+    While paused, the simulator publishes its held state again every 0.2 s and every node answers
+    it, so each topic carries messages stamped t = 0 until the recorder has them all; only then
+    does plant time start. (DDS discovery of a new process takes up to seconds on a loaded machine.)
+    """
+    from trms_bringup.scripting import set_parameters
+
+    def missing() -> list[str]:
+        text = graph.log_text("recorder")
+        publishers: dict[str, int] = {}
+        for line in text.splitlines():
+            if "publishers of " in line:
+                topic, _, n = line.split("publishers of ", 1)[1].rpartition(": ")
+                publishers[topic] = int(n)
+        return [t for t, n in topics.items() if f"first message on {t} " not in text or publishers.get(t, 0) < n]
+
+    while gone := missing():
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"the recorder had not every message and publisher of {', '.join(gone)} in time; "
+                               f"logs in {graph.run_dir}")
+        executor.spin_once(timeout_sec=0.05)
+    settle = time.monotonic() + RELEASE_GRACE_S  # matching follows discovery within milliseconds
+    while time.monotonic() < settle:
+        executor.spin_once(timeout_sec=0.05)
+    [result] = set_parameters(node, "/trms_simulator", {"paused": False}, executor=executor)
+    if not result.successful:
+        raise RuntimeError(f"the simulator refused to start: {result.reason}")
+
+
+def start_recorder(graph: Graph, node: Any, executor: Any, bag: Path, *, storage: str, stop_at_s: float, metadata: dict,
+                   deadline: float, wait_for: tuple[str, ...] = ("/trms/state", "/clock", "/trms/rotor_voltage")) -> None:
+    """Start the recorder node (label ``recorder``) and spin ``node`` until it subscribes to every topic of ``wait_for``.
+
+    ``node`` must not subscribe to those topics itself (its own subscription would count), except
+    ``/trms/state``, for which two subscribers are awaited.
+    """
+    params = {"bag_path": str(bag), "storage": storage, "stop_at_s": float(stop_at_s), **metadata}
+    graph.start(NodeSpec(RECORDER, "recorder", params))
+
+    def subscribed() -> bool:
+        return all(node.count_subscribers(t) >= (2 if t == "/trms/state" else 1) for t in wait_for)
+
+    while not subscribed():
         executor.spin_once(timeout_sec=0.05)
         graph.check_alive()
         if time.monotonic() > deadline:

@@ -88,6 +88,19 @@ class Graph:
             tail = "\n".join(self.log_text(label).splitlines()[-20:])
             raise TimeoutError(f"node {label!r} did not finish within {timeout_s:g} s; its log ends:\n{tail}") from None
 
+    def wait_for_log(self, label: str, text: str, timeout_s: float, poll: Any = None) -> None:
+        """Wait until node ``label`` has printed ``text`` (calling ``poll()`` meanwhile, e.g. to spin a node)."""
+        deadline = time.monotonic() + timeout_s
+        while text not in self.log_text(label):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                tail = "\n".join(self.log_text(label).splitlines()[-20:])
+                raise TimeoutError(f"node {label!r} did not print {text!r} within {timeout_s:g} s; its log ends:\n{tail}")
+            if poll is not None:
+                poll()
+            else:
+                time.sleep(0.05)
+
     def check_alive(self) -> None:
         """Raise RuntimeError if a node has died with an error."""
         for label, proc in self.procs.items():

@@ -4,15 +4,16 @@ Writing goes through ``rosbags`` (MCAP by default, SQLite3 as an option, rosbag2
 with every message definition embedded, so that any rosbag2 reader opens the bag without this
 project's code. :class:`BagRecorder` takes already serialised CDR messages (what an rclpy
 subscription with ``raw=True`` delivers), stamps them with their header stamp (plant time), and
-*flushes* at most every ``flush_period_s`` of wall time: the pending MCAP chunk is closed, written
-and ``fsync``-ed (SQLite3: the transaction is committed). A recorder killed with SIGKILL therefore
+*flushes* at most every ``flush_period_s`` of wall time: the pending MCAP chunk is closed and
+written to the file (and ``fsync``-ed by a helper thread; SQLite3: the transaction is committed). A
+recorder killed with SIGKILL therefore
 loses at most the messages of the last ``flush_period_s`` (0.5 s by default) and keeps everything
 before; :func:`recover` turns what is on disk into a readable bag (it adds the MCAP footer and
 writes ``metadata.yaml``, which rosbag2 only writes on a clean close).
 
-The experiment's metadata (profile, controller parameters, model file, rig, start time) is kept as
-YAML in ``metadata.yaml``'s ``custom_data`` under ``trms_experiment`` and, from the first second
-on, in ``trms_experiment.yaml`` in the bag folder (so that a killed recording keeps it too).
+The experiment's metadata (profile, controller parameters, model file, rig, start time) is kept in
+``trms_experiment.yaml`` in the bag folder from the start (so that a killed recording keeps it too)
+and, on close, as one line of YAML in ``metadata.yaml``'s ``custom_data`` under ``trms_experiment``.
 
 Reading (:func:`read_topics`) decodes messages made of a header, scalars and strings (every TRMS
 message, ``Clock``) straight from the CDR bytes into NumPy arrays, one structured view per group of
@@ -24,6 +25,7 @@ from __future__ import annotations
 import os
 import struct
 import sys
+import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -105,16 +107,37 @@ def _stamped_first(msgtype: str) -> bool:
 
 
 def experiment_metadata(bag: str | Path) -> dict[str, Any]:
-    """The experiment's metadata stored with a bag (empty dict when there is none)."""
+    """The experiment's metadata stored with a bag (empty dict when there is none).
+
+    Read from ``trms_experiment.yaml`` in the bag folder, else from ``metadata.yaml``'s custom data.
+    """
     p = Path(bag)
+    side = p / EXPERIMENT_FILE
+    if side.exists():
+        return yaml.safe_load(side.read_text()) or {}
     meta = p / "metadata.yaml"
     if meta.exists():
-        info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
+        from ruamel.yaml import YAML  # rosbags writes metadata.yaml with ruamel
+
+        info = (YAML(typ="safe").load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {})
         text = (info.get("custom_data") or {}).get(EXPERIMENT_KEY)
         if text:
             return yaml.safe_load(text) or {}
-    side = p / EXPERIMENT_FILE
-    return (yaml.safe_load(side.read_text()) or {}) if side.exists() else {}
+    return {}
+
+
+def _one_line(metadata: dict[str, Any]) -> str:
+    """Metadata as one line of flow YAML: ruamel (rosbags' writer) folds escaped characters of
+    multi-line strings wrongly, so texts that are YAML are stored parsed, and newlines become spaces."""
+    def clean(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        if isinstance(v, str):
+            return " ".join(v.replace("\\", "/").split())
+        return v
+    return yaml.safe_dump(clean(metadata), default_flow_style=True, width=1_000_000, sort_keys=False).strip()
 
 
 class BagRecorder:
@@ -148,6 +171,7 @@ class BagRecorder:
         self.counts = {t: 0 for t in self.topics}
         self._unflushed = 0
         self._last_flush = time.monotonic()
+        self._syncing: threading.Thread | None = None
         self.closed = False
         self.write_metadata_file()
 
@@ -182,17 +206,26 @@ class BagRecorder:
         st = self._writer.storage
         if self.storage == "mcap":
             st.close_chunk()
-            st.bio.flush()
-            os.fsync(st.bio.fileno())
+            st.bio.flush()  # in the kernel now: survives a kill of this process
+            self._sync(st.bio.fileno())
         else:
             st.conn.commit()
         self._unflushed = 0
+
+    def _sync(self, fd: int) -> None:
+        """fsync in a helper thread (survives a power loss too) so that writing never waits on the disk."""
+        if self._syncing is not None and self._syncing.is_alive():
+            return  # the previous one still runs; the next flush syncs this data as well
+        self._syncing = threading.Thread(target=os.fsync, args=(fd,), daemon=True)
+        self._syncing.start()
 
     def close(self) -> None:
         """Finish the bag: index, summary and ``metadata.yaml`` (with the experiment's metadata)."""
         if self.closed:
             return
-        self._writer.set_custom_data(EXPERIMENT_KEY, yaml.safe_dump(self.metadata, sort_keys=False))
+        self._writer.set_custom_data(EXPERIMENT_KEY, _one_line(self.metadata))
+        if self._syncing is not None:
+            self._syncing.join()
         self._writer.close()
         self.closed = True
 
@@ -286,7 +319,7 @@ def recover(bag: str | Path) -> RecoveryReport:
     custom = {}
     side = p / EXPERIMENT_FILE
     if side.exists():
-        custom[EXPERIMENT_KEY] = side.read_text()
+        custom[EXPERIMENT_KEY] = _one_line(yaml.safe_load(side.read_text()) or {})
     info = {
         "version": 9,
         "storage_identifier": storage_id,

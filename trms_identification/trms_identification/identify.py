@@ -38,9 +38,12 @@ def _check(u: np.ndarray, y: np.ndarray, n_params: int) -> tuple[np.ndarray, np.
 
 
 def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
-    """MATLAB ``compare`` fit in percent: 100 (1 - ||y - yhat|| / ||y - mean(y)||)."""
+    """MATLAB ``compare`` fit in percent: 100 (1 - ||y - yhat|| / ||y - mean(y)||); NaN for a constant y."""
     y, yhat = np.asarray(y, float).ravel(), np.asarray(yhat, float).ravel()
-    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean())))
+    spread = np.linalg.norm(y - y.mean())
+    if not spread > 0:
+        return float("nan")
+    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / spread))
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ __all__ = [
     "rhs",
     "clip_voltage",
     "equilibrium_pitch_locked_yaw",
+    "rotor_steady_state",
 ]
 
 STATE_NAMES = ("pitch", "pitch_rate", "yaw", "yaw_rate", "tau_main", "tau_tail", "x_cross")
@@ -211,3 +212,10 @@ def equilibrium_pitch_locked_yaw(u_main: float, params: ModelParams | None = Non
     tau = p.k1 * clip_voltage(float(u_main)) / p.T10
     m1 = p.a1 * tau * abs(tau) + p.b1 * tau
     return math.asin(m1 / p.Mg)
+
+
+def rotor_steady_state(u_main: float, u_tail: float, params: ModelParams | None = None) -> tuple[float, float, float]:
+    """Rotor and cross-filter states ``(tau_main, tau_tail, x_cross)`` after the voltages (V) were held long."""
+    p = params or default_params()
+    tau1 = p.k1 * clip_voltage(float(u_main)) / p.T10
+    return tau1, p.k2 * clip_voltage(float(u_tail)) / p.T20, tau1

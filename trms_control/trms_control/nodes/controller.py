@@ -92,6 +92,7 @@ class ControllerNode(Node):
         self.create_timer(0.05, self._on_watchdog)
         self.skipped = 0
         self._last_key = -1
+        self._last_status: ControllerStatus | None = None
         self._last_u = 0.0
         self._last_wall = None
         self._timed_out = False
@@ -134,8 +135,11 @@ class ControllerNode(Node):
 
     def _on_state(self, msg: PlantState) -> None:
         key = stamp_key(msg.header.stamp)
-        if key == self._last_key:  # re-published sample: repeat the answer, do not advance
+        if key == self._last_key:  # re-published sample (a held or paused plant): repeat the answer, do not advance
+            self._last_wall = time.monotonic()  # the plant is there: no data timeout
             self._publish_command(msg, self._last_u)
+            if self._last_status is not None:
+                self.status_pub.publish(self._last_status)
             return
         y = msg.pitch if self.axis == "pitch" else msg.yaw
         if key < self._last_key or not (math.isfinite(y) and math.isfinite(msg.u_main)):
@@ -203,6 +207,7 @@ class ControllerNode(Node):
         )
         s.header.stamp = state.header.stamp
         self.status_pub.publish(s)
+        self._last_status = s
 
 
 def main(args: list[str] | None = None) -> int:

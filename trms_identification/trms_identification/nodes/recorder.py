@@ -33,6 +33,7 @@ from trms_sim.nodes.runtime import declare, run_node
 
 QOS_DEPTH = 1000
 DRAIN_QUIET_S = 1.0  # at the experiment's end, wall time without messages after which topics still behind are given up
+DRAIN_SETTLE_S = 0.2  # and after which the end is taken as complete once every topic reached it
 
 
 def _ros_type(msgtype: str):
@@ -94,6 +95,8 @@ class Recorder(Node):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if durability == "transient_local" else DurabilityPolicy.VOLATILE)
         for topic, msgtype in self.topic_types.items():
             self.create_subscription(_ros_type(msgtype), topic, self._writer_for(topic), qos, raw=True)
+        self._publisher_counts: dict[str, int] = {}
+        self.create_timer(0.1, self._log_publishers)
         self.create_service(StartRecording, "~/start", self._on_start)
         self.create_service(StopRecording, "~/stop", self._on_stop)
         if self.autostart:
@@ -101,13 +104,28 @@ class Recorder(Node):
             if not ok:  # keep running: a corrected ~/start call can still record
                 self.get_logger().error(f"not recording: {message}; call ~/start")
 
+    def _log_publishers(self) -> None:
+        """Log each change of a recorded topic's publisher count (scripts wait for these lines before a run starts)."""
+        for topic in self.topic_types:
+            n = self.count_publishers(topic)
+            if n != self._publisher_counts.get(topic, 0):
+                self._publisher_counts[topic] = n
+                self.get_logger().info(f"publishers of {topic}: {n}")
+
     # ------------------------------------------------------------------ recording
     def start(self, bag_path: str, metadata_yaml: str) -> tuple[bool, str, str]:
         """Open a new bag; (success, message, bag path)."""
         if self.rec is not None:
             return False, f"already recording to {self.rec.path}", str(self.rec.path)
         path = Path(bag_path or self.bag_path or f"bags/trms_{_dt.datetime.now():%Y%m%d_%H%M%S}")
-        meta: dict[str, Any] = {k: v for k, v in self.meta_params.items() if v}
+        meta: dict[str, Any] = {}
+        for k, v in self.meta_params.items():
+            if v:
+                try:  # YAML texts (profile, controller parameters) are kept as their structure
+                    parsed = yaml.safe_load(v)
+                except yaml.YAMLError:
+                    parsed = v
+                meta[k] = parsed if isinstance(parsed, dict | list) else v
         for source, text in (("parameter metadata_yaml", self.metadata_yaml), ("request metadata_yaml", metadata_yaml)):
             if text:
                 try:
@@ -153,6 +171,8 @@ class Recorder(Node):
             except (BagError, IndexError, ValueError) as exc:  # a malformed message: log, keep recording
                 self.get_logger().warning(f"{topic}: message not recorded ({exc})", throttle_duration_sec=5.0)
                 return
+            if rec.counts[topic] == 1:  # a handshake for scripts: the topic reaches the bag
+                self.get_logger().info(f"first message on {topic} (stamp {ts * 1e-9:.3f} s)")
             if stamped:
                 self._last_stamp[topic] = ts
             self._last_write = time.monotonic()
@@ -166,7 +186,8 @@ class Recorder(Node):
         if rec is None or self.finished.done():
             return
         behind = [t for t, n in rec.counts.items() if n and rec.stamped[t] and self._last_stamp.get(t, -1) < self._end_ns]
-        if behind and time.monotonic() - self._last_write < DRAIN_QUIET_S:
+        quiet = time.monotonic() - self._last_write
+        if quiet < (DRAIN_QUIET_S if behind else DRAIN_SETTLE_S):  # (a topic of two publishers can be half-way there)
             return
         if behind:
             self.get_logger().info(f"end of experiment: {', '.join(behind)} did not reach t = {self.stop_at_s:g} s")

@@ -15,13 +15,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["declare", "publisher_qos", "stamp_from_seconds", "seconds_from_stamp", "run_node"]
 
-QOS_DEPTH = 50
+PUBLISHER_DEPTH = 1000
 
 
-def publisher_qos(depth: int = QOS_DEPTH) -> QoSProfile:
-    """QoS of every TRMS data publisher: reliable, and transient-local so that a recorder that joins
-    late (it discovers a publisher some ms after the publisher starts) still gets the first messages.
-    Volatile subscribers (the nodes, ``ros2 topic echo``) match it as well."""
+def publisher_qos(depth: int = PUBLISHER_DEPTH) -> QoSProfile:
+    """QoS of every TRMS data publisher: reliable, transient-local (a recorder that joins late still
+    gets the last messages), and a deep history: a reliable reader loses samples only when it falls
+    ``depth`` samples behind (1000: 1.4 s of a lock-step run at 7x real time), e.g. a recorder
+    waiting on its disk. Volatile subscribers (the nodes, ``ros2 topic echo``) match it as well."""
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 

@@ -120,6 +120,11 @@ class SimulatorNode(Node):
             "Topic of the rotor voltage commands",
             read_only=True,
         )
+        self.paused = declare(
+            self, "paused", False,
+            "Hold the plant at its current time (simulated time: the state is published again every 0.2 s) until "
+            "set false; lets a script connect every node, e.g. a recorder, before the run starts",
+        )
         if self.clock_mode not in CLOCK_MODES:
             raise ValueError(f"parameter clock_mode: {self.clock_mode!r} is not one of {CLOCK_MODES}")
         unknown = [c for c in channels if c not in CHANNELS]
@@ -190,6 +195,13 @@ class SimulatorNode(Node):
                 except TrmsSimError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
         for p in params:
+            if p.name == "paused" and not isinstance(p.value, bool):
+                return SetParametersResult(successful=False, reason=f"paused must be true or false, got {p.value!r}")
+        for p in params:
+            if p.name == "paused":
+                self.paused = p.value
+                if not self.paused:
+                    self._waiting_since = time.monotonic()  # a paused wait is no lock-step timeout
             if p.name == "lockstep_timeout_s":
                 self.lockstep_timeout_s = p.value
             elif p.name == "command_timeout_s":
@@ -222,7 +234,7 @@ class SimulatorNode(Node):
                 )
             if current:
                 self._received.add(ch)
-        if simulated and current:
+        if simulated and current and not self.paused:
             self._started = True
             if self.lockstep_channels <= self._received:
                 self._advance()
@@ -246,7 +258,7 @@ class SimulatorNode(Node):
         return self.plant is not None and not self.halted
 
     def _on_tick(self) -> None:
-        if self._active():
+        if self._active() and not self.paused:
             self._advance()
 
     def _reset_lockstep(self) -> None:
@@ -260,7 +272,12 @@ class SimulatorNode(Node):
         if not self._active():
             return
         waited = time.monotonic() - self._waiting_since
-        if not self._started:
+        complete = bool(self._received) and self.lockstep_channels <= self._received
+        if not self.paused and complete:  # commands that came while paused
+            self._started = True
+            self._advance()
+            return
+        if self.paused or not self._started:  # before the first command, or paused: publish the held state again
             if waited >= STARTUP_REPUBLISH_S:
                 self._waiting_since = time.monotonic()
                 self._publish(self.plant.reading(), fresh=False)
