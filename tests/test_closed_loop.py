@@ -55,3 +55,10 @@ def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_p
     assert abs(yaw["i"][k]) > 0.5  # a controller that restarted its integrator would jump by this much
     assert steps.max() < 0.02  # V per 10 ms: no jump when the gain changed
     assert change < len(yaw["t"]) - 1
+
+    # the identification report reads the recorded bag (closed-loop data: the controllers' voltages as inputs)
+    from trms_identification.report import run_report
+
+    report = run_report(rec.bag, tmp_path / "identification", axes=("pitch",))
+    assert report["axes"]["pitch"]["methods"]["oe"]["fit_estimation_percent"] > 80
+    assert report["axes"]["pitch"]["nonlinear_model_fit_percent"] > 95  # the simulator's own model

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -83,3 +84,18 @@ def test_bag_to_csv_writes_what_the_bag_loader_reads(tmp_path, capsys):
     assert a.t.size == b.t.size == 999
     assert np.array_equal(a.u, b.u) and np.array_equal(a.y, b.y)
     assert pytest.approx(b.pitch[2]) == 0.001  # linearly interpolated at 0.02 s
+
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="shared/data/real is not beside the repository")
+def test_report_runs_on_the_real_rig_open_loop_steps(tmp_path):
+    rep = run_report(REAL / "aero_open_loop_steps.csv", tmp_path, input_scale=0.25)
+    assert "resampled" in rep["data"]  # 500 Hz in the file
+    for axis in ("pitch", "yaw"):
+        entry = rep["axes"][axis]
+        assert entry["identifiable"] and entry["best"] in entry["methods"]
+        assert max(m["fit_estimation_percent"] for m in entry["methods"].values()) > 40
+    assert "clipped" not in rep["nonlinear_model"]  # 10 V x 0.25 is inside the model's range
+    assert (tmp_path / "yaw_three_models.png").exists()
