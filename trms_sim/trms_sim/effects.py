@@ -13,7 +13,10 @@ default:
 - :meth:`Effect.output_stage`: on the measured angles (sensor offset).
 
 Effects named in a parameter file are looked up in :data:`EFFECTS`; every entry there is a
-class whose constructor takes the file's parameters as keyword arguments.
+class whose constructor takes the file's parameters as keyword arguments. The vocabulary of
+shared/spec/trms-model.md is defined below: ``dead_zone``, ``thrust_asymmetry``, ``backlash``,
+``input_delay``, ``yaw_cable``, ``yaw_stopper``, ``thrust_drift``, ``sensor_offset``,
+``cross_coupling``; in a file, e.g. ``effects: {yaw_cable: {stiffness_nm_per_rad: 0.05}}``.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ import numpy as np
 
 from .errors import ParameterFileError
 
-__all__ = ["Effect", "EFFECTS", "register_effect", "validate_effects", "build_effects"]
+__all__ = ["Effect", "EFFECTS", "register_effect", "validate_effects", "build_effects", "effects_spec", "DeadZone",
+           "ThrustAsymmetry", "Backlash", "InputDelay", "YawCable", "YawStopper", "ThrustDrift", "SensorOffset", "CrossCoupling"]
 
 
 class Effect:
@@ -76,23 +80,267 @@ def register_effect(cls: type[Effect]) -> type[Effect]:
     return cls
 
 
-def build_effects(spec: Mapping[str, Mapping[str, Any]]) -> list[Effect]:
-    """Instantiate the effects of a parameter file's ``effects`` mapping."""
+def build_effects(spec: Mapping[str, Any]) -> list[Effect]:
+    """Instantiate the effects of a parameter file's ``effects`` mapping.
+
+    Each entry is ``name: {parameter: value, ...}``, or ``name: [{...}, {...}]`` for the same
+    effect on several channels (a dead zone on both rotors).
+    """
     out: list[Effect] = []
-    for name, kwargs in spec.items():
+    for name, entries in spec.items():
         cls = EFFECTS.get(name)
         if cls is None:
             known = ", ".join(sorted(EFFECTS)) or "none are defined yet"
             raise ParameterFileError(f"unknown effect {name!r} (known: {known})")
-        if not isinstance(kwargs, Mapping):
-            raise ParameterFileError(f"effect {name!r}: parameters must be a mapping")
-        try:
-            out.append(cls(**dict(kwargs)))
-        except (TypeError, ValueError) as exc:
-            raise ParameterFileError(f"effect {name!r}: {exc}") from None
+        for kwargs in entries if isinstance(entries, list) else [entries]:
+            if not isinstance(kwargs, Mapping):
+                raise ParameterFileError(f"effect {name!r}: parameters must be a mapping (or a list of mappings)")
+            try:
+                out.append(cls(**dict(kwargs)))
+            except (TypeError, ValueError) as exc:
+                raise ParameterFileError(f"effect {name!r}: {exc}") from None
     return out
 
 
-def validate_effects(spec: Mapping[str, Mapping[str, Any]]) -> None:
+def effects_spec(effects: list[Effect]) -> dict[str, Any]:
+    """The ``effects`` mapping of a parameter file that builds ``effects`` again."""
+    spec: dict[str, Any] = {}
+    for e in effects:
+        entry = e.parameters()
+        if e.name in spec:
+            prev = spec[e.name]
+            spec[e.name] = [*prev, entry] if isinstance(prev, list) else [prev, entry]
+        else:
+            spec[e.name] = entry
+    return spec
+
+
+# ----------------------------------------------------------------------------------- the vocabulary
+# Parameters are floats, or arrays (B,) when a batch simulation evaluates many candidates at once.
+
+ROTORS = ("main", "tail")
+
+
+def _rotor(channel: str) -> int:
+    if channel not in ROTORS:
+        raise ValueError(f"channel must be 'main' or 'tail', got {channel!r}")
+    return ROTORS.index(channel)
+
+
+def _value(v: Any, name: str, lo: float, hi: float) -> Any:
+    arr = np.asarray(v, dtype=float)
+    if not np.all(np.isfinite(arr)) or np.any(arr < lo) or np.any(arr > hi):
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}], got {v!r}")
+    return float(arr) if arr.ndim == 0 else arr
+
+
+def _out(v: Any) -> Any:
+    return float(v) if np.ndim(v) == 0 else np.asarray(v).tolist()
+
+
+def _is_scalar(x: Any) -> bool:
+    return isinstance(x, float | int)
+
+
+@register_effect
+class DeadZone(Effect):
+    """A rotor gives no thrust until |u| exceeds ``threshold_v``; beyond, it sees |u| - threshold (continuous)."""
+
+    name = "dead_zone"
+
+    def __init__(self, channel: str, threshold_v: Any) -> None:
+        self.channel, self.i = channel, _rotor(channel)
+        self.threshold_v = _value(threshold_v, "threshold_v", 0.0, 2.5)
+
+    def input_stage(self, u: np.ndarray, t: float) -> np.ndarray:
+        out = np.array(u, dtype=float)
+        v = out[..., self.i]
+        out[..., self.i] = np.sign(v) * np.maximum(np.abs(v) - self.threshold_v, 0.0)
+        return out
+
+    def parameters(self) -> dict[str, Any]:
+        return {"channel": self.channel, "threshold_v": _out(self.threshold_v)}
+
+
+@register_effect
+class ThrustAsymmetry(Effect):
+    """A rotor's torque is ``backward_gain`` times the model's when it spins backwards (tau < 0)."""
+
+    name = "thrust_asymmetry"
+
+    def __init__(self, channel: str, backward_gain: Any) -> None:
+        self.channel, self.i = channel, _rotor(channel)
+        self.backward_gain = _value(backward_gain, "backward_gain", 0.0, 5.0)
+
+    def rotor_gains(self, tau1: Any, tau2: Any, t: float) -> tuple[Any, Any]:
+        tau = tau1 if self.i == 0 else tau2
+        g = (self.backward_gain if tau < 0 else 1.0) if _is_scalar(tau) else np.where(tau < 0, self.backward_gain, 1.0)
+        return (g, 1.0) if self.i == 0 else (1.0, g)
+
+    def parameters(self) -> dict[str, Any]:
+        return {"channel": self.channel, "backward_gain": _out(self.backward_gain)}
+
+
+@register_effect
+class Backlash(Effect):
+    """Play of total ``width_v`` between command and rotor: the rotor's voltage follows only when pushed past half the play."""
+
+    name = "backlash"
+
+    def __init__(self, channel: str, width_v: Any) -> None:
+        self.channel, self.i = channel, _rotor(channel)
+        self.width_v = _value(width_v, "width_v", 0.0, 2.5)
+        self._y: Any = None
+
+    def reset(self) -> None:
+        self._y = None
+
+    def input_stage(self, u: np.ndarray, t: float) -> np.ndarray:
+        out = np.array(u, dtype=float)
+        v = out[..., self.i]
+        half = 0.5 * self.width_v
+        self._y = v if self._y is None else np.clip(self._y, v - half, v + half)
+        out[..., self.i] = self._y
+        return out
+
+    def parameters(self) -> dict[str, Any]:
+        return {"channel": self.channel, "width_v": _out(self.width_v)}
+
+
+@register_effect
+class InputDelay(Effect):
+    """A transport delay of ``delay_s`` (whole samples) between command and rotor on ``main``, ``tail`` or ``both``."""
+
+    name = "input_delay"
+
+    def __init__(self, channel: str, delay_s: Any) -> None:
+        if channel not in (*ROTORS, "both"):
+            raise ValueError(f"channel must be 'main', 'tail' or 'both', got {channel!r}")
+        self.channel = channel
+        self.cols = [0, 1] if channel == "both" else [_rotor(channel)]
+        self.delay_s = _value(delay_s, "delay_s", 0.0, 5.0)
+        self.reset()
+
+    def reset(self) -> None:
+        self._hist: list[np.ndarray] = []
+        self._t: list[float] = []
+
+    def input_stage(self, u: np.ndarray, t: float) -> np.ndarray:
+        u = np.array(u, dtype=float)
+        self._hist.append(u)
+        self._t.append(t)
+        k = len(self._hist) - 1
+        dt = (self._t[-1] - self._t[0]) / k if k else 1.0
+        lag = np.rint(np.asarray(self.delay_s) / dt).astype(int) if k else np.zeros(np.shape(self.delay_s), int)
+        src = np.maximum(k - lag, 0)  # before the record: its first command
+        out = u.copy()
+        if np.ndim(src) == 0:
+            out[..., self.cols] = self._hist[int(src)][..., self.cols]
+        else:  # one delay per batch member: u is (B, 2)
+            stack = np.stack(self._hist[int(src.min()):])  # (K, B, 2)
+            rows = stack[src - int(src.min()), np.arange(u.shape[0])]
+            out[:, self.cols] = rows[:, self.cols]
+        return out
+
+    def parameters(self) -> dict[str, Any]:
+        return {"channel": self.channel, "delay_s": _out(self.delay_s)}
+
+
+@register_effect
+class YawCable(Effect):
+    """The cable twists and pulls yaw back to ``rest_rad`` with ``stiffness_nm_per_rad``."""
+
+    name = "yaw_cable"
+
+    def __init__(self, stiffness_nm_per_rad: Any, rest_rad: Any = 0.0) -> None:
+        self.stiffness_nm_per_rad = _value(stiffness_nm_per_rad, "stiffness_nm_per_rad", 0.0, 10.0)
+        self.rest_rad = _value(rest_rad, "rest_rad", -100.0, 100.0)
+
+    def extra_torques(self, psi, dpsi, phi, dphi, t, sign):
+        return 0.0, -self.stiffness_nm_per_rad * (phi - self.rest_rad)
+
+    def parameters(self) -> dict[str, Any]:
+        return {"stiffness_nm_per_rad": _out(self.stiffness_nm_per_rad), "rest_rad": _out(self.rest_rad)}
+
+
+@register_effect
+class YawStopper(Effect):
+    """Mechanical stops at +-``limit_rad`` of yaw: a stiff spring with damping beyond them."""
+
+    name = "yaw_stopper"
+
+    def __init__(self, limit_rad: Any, stiffness_nm_per_rad: float = 20.0, damping_nms_per_rad: float = 0.5) -> None:
+        self.limit_rad = _value(limit_rad, "limit_rad", 0.0, 100.0)
+        self.stiffness_nm_per_rad = float(_value(stiffness_nm_per_rad, "stiffness_nm_per_rad", 0.0, 1e4))
+        self.damping_nms_per_rad = float(_value(damping_nms_per_rad, "damping_nms_per_rad", 0.0, 1e3))
+
+    def extra_torques(self, psi, dpsi, phi, dphi, t, sign):
+        if _is_scalar(phi):
+            lim = self.limit_rad
+            excess = phi - lim if phi > lim else (phi + lim if phi < -lim else 0.0)
+            return 0.0, (-self.stiffness_nm_per_rad * excess - self.damping_nms_per_rad * dphi) if excess else 0.0
+        excess = phi - np.clip(phi, -self.limit_rad, self.limit_rad)
+        return 0.0, np.where(excess != 0.0, -self.stiffness_nm_per_rad * excess - self.damping_nms_per_rad * dphi, 0.0)
+
+    def parameters(self) -> dict[str, Any]:
+        return {"limit_rad": _out(self.limit_rad), "stiffness_nm_per_rad": self.stiffness_nm_per_rad,
+                "damping_nms_per_rad": self.damping_nms_per_rad}
+
+
+@register_effect
+class ThrustDrift(Effect):
+    """A rotor's torque drifts linearly in time: factor ``1 + drift_per_min * t / 60`` (heating)."""
+
+    name = "thrust_drift"
+
+    def __init__(self, channel: str, drift_per_min: Any) -> None:
+        self.channel, self.i = channel, _rotor(channel)
+        self.drift_per_min = _value(drift_per_min, "drift_per_min", -0.5, 0.5)
+
+    def rotor_gains(self, tau1: Any, tau2: Any, t: float) -> tuple[Any, Any]:
+        g = np.maximum(1.0 + self.drift_per_min * t / 60.0, 0.05) if not _is_scalar(self.drift_per_min) \
+            else max(1.0 + self.drift_per_min * t / 60.0, 0.05)
+        return (g, 1.0) if self.i == 0 else (1.0, g)
+
+    def parameters(self) -> dict[str, Any]:
+        return {"channel": self.channel, "drift_per_min": _out(self.drift_per_min)}
+
+
+@register_effect
+class SensorOffset(Effect):
+    """An angle sensor (``pitch`` or ``yaw``) reads ``offset_rad`` more than the true angle."""
+
+    name = "sensor_offset"
+
+    def __init__(self, channel: str, offset_rad: Any) -> None:
+        if channel not in ("pitch", "yaw"):
+            raise ValueError(f"channel must be 'pitch' or 'yaw', got {channel!r}")
+        self.channel = channel
+        self.offset_rad = _value(offset_rad, "offset_rad", -3.2, 3.2)
+
+    def output_stage(self, pitch: Any, yaw: Any) -> tuple[Any, Any]:
+        return (pitch + self.offset_rad, yaw) if self.channel == "pitch" else (pitch, yaw + self.offset_rad)
+
+    def parameters(self) -> dict[str, Any]:
+        return {"channel": self.channel, "offset_rad": _out(self.offset_rad)}
+
+
+@register_effect
+class CrossCoupling(Effect):
+    """The main rotor's reaction torque on yaw is ``gain`` times the model's."""
+
+    name = "cross_coupling"
+
+    def __init__(self, gain: Any) -> None:
+        self.gain = _value(gain, "gain", 0.0, 10.0)
+
+    def cross_gain(self) -> Any:
+        return self.gain
+
+    def parameters(self) -> dict[str, Any]:
+        return {"gain": _out(self.gain)}
+
+
+def validate_effects(spec: Mapping[str, Any]) -> None:
     """Raise :class:`ParameterFileError` when an ``effects`` mapping cannot be built."""
     build_effects(spec)

@@ -212,7 +212,8 @@ def simulate_batch(
     """Simulate B experiments together as arrays.
 
     ``u`` is (N, 2), shared by every experiment, or (B, N, 2); ``params`` is one set, a sequence of
-    B sets, or a mapping of arrays (B,); ``x0`` is (7,)/(4,) or (B, 7)/(B, 4). B is taken from
+    B sets, or a mapping of arrays (B,); ``x0`` is (7,)/(4,) or (B, 7)/(B, 4); an effect's parameter
+    may be an array (B,). B is taken from
     whichever argument has it (or ``batch``), and every argument must agree on it. Each experiment's
     result equals :func:`simulate` with the same arguments to rounding.
 
@@ -237,6 +238,8 @@ def simulate_batch(
         sizes.add(len(params))
     if x0 is not None and np.ndim(x0) == 2:
         sizes.add(np.shape(x0)[0])
+    for e in effects:  # an effect's parameter may be an array, one value per experiment
+        sizes.update(len(v) for v in e.parameters().values() if isinstance(v, list))
     if len(sizes) > 1:
         raise SimulationInputError(f"batch sizes disagree between u, params and x0: {sorted(sizes)}")
     b = sizes.pop() if sizes else 1
