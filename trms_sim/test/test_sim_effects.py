@@ -97,14 +97,15 @@ def test_batch_with_one_parameter_value_per_member_equals_single_runs():
 
 def test_parameter_files_name_effects_with_their_parameters(tmp_path):
     f = tmp_path / "rig.yaml"
-    f.write_text("base: feedback_33_220\nparameters: {}\neffects:\n  dead_zone: [{channel: main, threshold_v: 0.2}, {channel: tail, threshold_v: 0.1}]\n"
+    f.write_text("base: feedback_33_220\nparameters: {}\neffects:\n"
+                 "  dead_zone: [{channel: main, threshold_v: 0.2}, {channel: tail, threshold_v: 0.1}]\n"
                  "  yaw_cable: {stiffness_nm_per_rad: 0.05}\n")
     cfg = load_config(f)
     effects = build_effects(cfg.effects)
     assert [e.name for e in effects] == ["dead_zone", "dead_zone", "yaw_cable"]
     assert build_effects(effects_spec(effects))[1].parameters() == {"channel": "tail", "threshold_v": 0.1}
     f.write_text("base: feedback_33_220\nparameters: {}\neffects:\n  dead_zone: {channel: left, threshold_v: 0.2}\n")
-    with pytest.raises(ParameterFileError, match="dead_zone.*channel must be 'main' or 'tail', got 'left'"):
+    with pytest.raises(ParameterFileError, match=r"dead_zone.*channel must be 'main' or 'tail', got 'left'"):
         load_config(f)
     f.write_text("base: feedback_33_220\nparameters: {}\neffects:\n  backlash: {channel: main, width_v: -1}\n")
     with pytest.raises(ParameterFileError, match="width_v must lie in"):
