@@ -135,3 +135,23 @@ def test_a_bad_parameter_file_is_refused_naming_file_and_field_and_the_node_keep
     (res,) = set_parameters(ros.node, "/trms_simulator", {"model_file": str(good)}, executor=ros.executor)
     assert res.successful, res.reason
     ros.spin_until(lambda: len(states) > 10, 10, "states from the good model")
+
+
+def test_an_extended_parameter_file_from_a_diagnosis_runs_in_the_node(ros, graph, tmp_path):
+    """diagnose, extend: the extended.yaml that trms-diagnose writes is a model_file of the node."""
+    from trms_bringup.launch import NodeSpec
+    from trms_identification.diagnose import Diagnosis
+    from trms_identification.diagnose_report import write_report
+    from trms_sim.effects import SensorOffset, YawCable
+    from trms_sim.params import load_config
+
+    found = Diagnosis("explained", [], {}, {}, "windows", "split", effects=[SensorOffset("pitch", 0.1), YawCable(0.5, 0.3)])
+    write_report(found, tmp_path / "diag", "test", load_config(None))
+    qos, _, PlantState, _, _ = imports()
+    graph.start(NodeSpec(SIM, "simulator", {"model_file": str(tmp_path / "diag" / "extended.yaml")}))
+    states = []
+    ros.node.create_subscription(PlantState, "trms/state", states.append, qos)
+    ros.spin_until(lambda: len(states) > 150, 30, "1.5 s of states")
+    s = states[-1]
+    assert s.pitch == pytest.approx(0.1, abs=1e-3)  # at rest: the sensor's offset
+    assert 0.2 < s.yaw < 0.4  # the cable pulls yaw from 0 to its rest angle of 0.3 rad (some overshoot)

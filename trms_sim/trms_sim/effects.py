@@ -293,17 +293,22 @@ class ThrustDrift(Effect):
 
     name = "thrust_drift"
 
-    def __init__(self, channel: str, drift_per_min: Any) -> None:
+    def __init__(self, channel: str, drift_per_min: Any, time_offset_s: Any = 0.0) -> None:
         self.channel, self.i = channel, _rotor(channel)
         self.drift_per_min = _value(drift_per_min, "drift_per_min", -0.5, 0.5)
+        # plant time of the simulation's t = 0 (a window of a longer record starts later), s
+        self.time_offset_s = _value(time_offset_s, "time_offset_s", 0.0, 1e7)
 
     def rotor_gains(self, tau1: Any, tau2: Any, t: float) -> tuple[Any, Any]:
-        g = np.maximum(1.0 + self.drift_per_min * t / 60.0, 0.05) if not _is_scalar(self.drift_per_min) \
-            else max(1.0 + self.drift_per_min * t / 60.0, 0.05)
+        g = 1.0 + self.drift_per_min * (t + self.time_offset_s) / 60.0
+        g = max(g, 0.05) if _is_scalar(g) else np.maximum(g, 0.05)
         return (g, 1.0) if self.i == 0 else (1.0, g)
 
     def parameters(self) -> dict[str, Any]:
-        return {"channel": self.channel, "drift_per_min": _out(self.drift_per_min)}
+        out = {"channel": self.channel, "drift_per_min": _out(self.drift_per_min)}
+        if np.any(np.asarray(self.time_offset_s) != 0):
+            out["time_offset_s"] = _out(self.time_offset_s)
+        return out
 
 
 @register_effect
@@ -319,7 +324,10 @@ class SensorOffset(Effect):
         self.offset_rad = _value(offset_rad, "offset_rad", -3.2, 3.2)
 
     def output_stage(self, pitch: Any, yaw: Any) -> tuple[Any, Any]:
-        return (pitch + self.offset_rad, yaw) if self.channel == "pitch" else (pitch, yaw + self.offset_rad)
+        off = self.offset_rad
+        if np.ndim(off) == 1 and np.ndim(pitch) == 2:  # one offset per experiment of a batch (B, N + 1)
+            off = np.asarray(off)[:, None]
+        return (pitch + off, yaw) if self.channel == "pitch" else (pitch, yaw + off)
 
     def parameters(self) -> dict[str, Any]:
         return {"channel": self.channel, "offset_rad": _out(self.offset_rad)}

@@ -216,6 +216,6 @@ def dump_config(config: ModelConfig, path: str | Path) -> None:
     doc = {
         "name": config.name or Path(path).stem,
         "parameters": config.params.as_dict(),
-        "effects": {k: dict(v) for k, v in config.effects.items()},
+        "effects": {k: ([dict(e) for e in v] if isinstance(v, list) else dict(v)) for k, v in config.effects.items()},
     }
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")

@@ -1,0 +1,197 @@
+"""``trms-diagnose DATA [--params FILE] [--out DIR]``: the diagnosis of :mod:`trms_identification.diagnose`
+as ``DIR/report.json``, ``DIR/report.md``, PNG plots and ``DIR/extended.yaml`` (the nominal parameter
+file with the accepted effects, for the simulator node, the batch simulation and the tuner).
+
+DATA is a bag or an interchange CSV (model conventions: V in [-2.5, 2.5], rad), resampled to 100 Hz.
+Voltages outside the model's range are refused unless ``--input-scale`` maps the rig's volts;
+``--calibrate`` first fits the nominal parameters to the rig (grey-box) and writes
+``DIR/calibrated.yaml``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from trms_identification.datasets import Dataset, DatasetError, load
+from trms_identification.diagnose import OUTPUTS, Diagnosis, calibrate, diagnose
+from trms_sim.effects import effects_spec
+from trms_sim.errors import ParameterFileError
+from trms_sim.params import ModelConfig, dump_config, load_config
+
+__all__ = ["check_inputs", "report_dict", "write_report", "main"]
+
+U_LIMIT_V = 2.5
+
+
+def check_inputs(ds: Dataset, scale: float, limit_v: float | None = None) -> Dataset:
+    """The dataset with voltages clipped to the rig's ``limit_v`` (its amplifier) and times ``scale``;
+    a :class:`DatasetError` if they leave [-2.5, 2.5] V."""
+    u = (ds.u if limit_v is None else np.clip(ds.u, -limit_v, limit_v)) * scale
+    over = np.abs(u) > U_LIMIT_V + 1e-6
+    if np.any(over):
+        k = int(np.argmax(np.any(over, axis=1)))
+        col = "u_main" if over[k, 0] else "u_tail"
+        raise DatasetError(f"{ds.report.source}: {col} = {ds.u[k, 0 if col == 'u_main' else 1]:.4g} V at t = {ds.t[k]:.3f} s is outside "
+                           f"the model's range [-2.5, 2.5] V (after x {scale:g}); give --input-scale (model volts per measured volt)")
+    return Dataset(ds.t, u, ds.y, ds.extras, ds.dt, ds.report)
+
+
+def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What ``report.json`` holds."""
+    out = {
+        "source": source,
+        "verdict": d.verdict,
+        "findings": [{k: v for k, v in asdict(f).items()} for f in d.findings],
+        "fit": {"nominal": d.fit_nominal, "extended": d.fit_extended},
+        "simulation_scheme": d.scheme,
+        "data_split": d.split,
+        "noise_rad": {k: round(v, 6) for k, v in d.noise_rad.items()},
+        "nominal_validation_rms_rad": {k: round(v, 6) for k, v in d.rms_nominal_rad.items()},
+        "departures": d.departures,
+        "tested": d.tested,
+        "elapsed_s": round(d.elapsed_s, 2),
+    }
+    if d.reason:
+        out["reason"] = d.reason
+    out.update(extra or {})
+    return out
+
+
+def _plots(d: Diagnosis, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from trms_sim.figures import save_figure
+
+    s = d.series
+    if not s:
+        return []
+    names = []
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for i, (ax, o) in enumerate(zip(axes, OUTPUTS)):
+        ax.plot(s["t"], s["measured"][:, i], ".", markersize=1.5, color="black", label="measured")
+        ax.plot(s["t"], s["nominal"][:, i], ".", markersize=1, label=f"nominal ({d.fit_nominal.get(o, float('nan')):.1f} %)")
+        ax.plot(s["t"], s["extended"][:, i], ".", markersize=1, label=f"extended ({d.fit_extended.get(o, float('nan')):.1f} %)")
+        ax.set_ylabel(f"{o} [rad]")
+        ax.legend(loc="best", fontsize=8, markerscale=6)
+    axes[1].set_xlabel("time [s] (validation windows, each simulated from the measured state)")
+    names.append(save_figure(fig, list(axes), f"Diagnosis: {d.verdict}", out / "outputs.png").name)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6))
+    for i, o in enumerate(OUTPUTS):
+        for label, key in (("nominal", "nominal"), ("extended", "extended")):
+            r = s["measured"][:, i] - s[key][:, i]
+            axes[i, 0].plot(s["t"], r, ".", markersize=1, label=label)
+            axes[i, 1].plot(s["u"][:, 0], r, ".", markersize=1, label=label)
+            axes[i, 2].plot(s["u"][:, 1], r, ".", markersize=1, label=label)
+        axes[i, 0].set_xlabel("time [s]")
+        axes[i, 1].set_xlabel("main rotor voltage [V]")
+        axes[i, 2].set_xlabel("tail rotor voltage [V]")
+        for ax in axes[i]:
+            ax.set_ylabel(f"{o} residual [rad]")
+            ax.legend(loc="best", fontsize=7, markerscale=6)
+    names.append(save_figure(fig, list(axes.ravel()), "Residuals (measured - model) against time and inputs", out / "residuals.png").name)
+    return names
+
+
+def _markdown(rep: dict[str, Any]) -> str:
+    lines = [f"# Diagnosis of {rep['source']}", "", f"**Verdict: {rep['verdict']}**" + (f" ({rep['reason']})" if rep.get("reason") else ""),
+             "", f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
+    if "calibration" in rep:
+        c = rep["calibration"]
+        lines += ["## Calibration of the nominal model", "", f"Validation fit before {c['fit_before']}, after {c['fit_after']}.", "",
+                  "| parameter | nominal | calibrated |", "|---|---|---|"]
+        lines += [f"| {k} | {v['nominal']:.4g} | {v['calibrated']:.4g} |" for k, v in c["parameters"].items()] + [""]
+    if rep["fit"]["nominal"]:
+        lines += ["## Fit (validation, MATLAB compare, %)", "", "| output | nominal | extended |", "|---|---|---|"]
+        lines += [f"| {o} | {rep['fit']['nominal'][o]:.2f} | {rep['fit']['extended'][o]:.2f} |" for o in rep["fit"]["nominal"]] + [""]
+    if rep["findings"]:
+        lines += ["## Findings (by gain)", "", "| effect | channel | parameters | gain (fit points) | evidence |", "|---|---|---|---|---|"]
+        for f in rep["findings"]:
+            pars = ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" for k, v in f["parameters"].items())
+            gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
+            lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
+        lines.append("")
+    if rep["departures"]:
+        lines += ["## Where the nominal model departs most (validation windows)", "",
+                  "| output | from s | to s | RMS rad | noise rad | region |", "|---|---|---|---|---|---|"]
+        lines += [f"| {r['output']} | {r['from_s']} | {r['to_s']} | {r['rms_rad']} | {r['noise_rad']} | {r['region']} |"
+                  for r in rep["departures"]] + [""]
+    lines += [f"![{p}]({p})" for p in rep.get("plots", [])]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(d: Diagnosis, out: Path, source: str, base: ModelConfig, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write report.json, report.md, the plots and extended.yaml; returns the report."""
+    out.mkdir(parents=True, exist_ok=True)
+    rep = report_dict(d, source, extra)
+    rep["plots"] = _plots(d, out)
+    if d.effects:
+        spec = dict(base.effects)
+        spec.update(effects_spec(d.effects))
+        ext = ModelConfig(params=base.params, effects=spec, name=f"{base.name or 'model'}_extended", source=str(out / "extended.yaml"))
+        dump_config(ext, out / "extended.yaml")
+        rep["extended_parameter_file"] = str(out / "extended.yaml")
+    (out / "report.json").write_text(json.dumps(rep, indent=2, default=float))
+    (out / "report.md").write_text(_markdown(rep))
+    return rep
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``trms-diagnose``."""
+    ap = argparse.ArgumentParser(prog="trms-diagnose", description=__doc__.splitlines()[0])
+    ap.add_argument("data", type=Path, help="bag folder or interchange CSV")
+    ap.add_argument("--params", default=None, help="the nominal model's parameter file (default: the Feedback 33-220 set)")
+    ap.add_argument("--out", type=Path, default=Path("diagnosis"), help="report folder (default: diagnosis/)")
+    ap.add_argument("--input-scale", type=float, default=1.0, help="model volts per measured volt (another rig's amplifier)")
+    ap.add_argument("--input-limit", type=float, default=None, help="the rig's amplifier limit, V: logged commands beyond it are "
+                    "clipped to it before scaling")
+    ap.add_argument("--calibrate", action="store_true", help="first fit the nominal parameters to the rig (grey-box)")
+    ap.add_argument("--window", type=float, default=5.0, help="simulation window, s (default 5)")
+    ap.add_argument("--from", dest="t_from", type=float, default=None, help="use the record from this time on, s")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = ap.parse_args(argv)
+    try:
+        base = load_config(args.params)
+        ds = load(args.data, dt=0.01)
+        if args.t_from is not None:
+            keep = ds.t >= args.t_from
+            ds = Dataset(ds.t[keep], ds.u[keep], ds.y[keep], {k: v[keep] for k, v in ds.extras.items()}, ds.dt, ds.report)
+        ds = check_inputs(ds, args.input_scale, args.input_limit)
+    except (DatasetError, ParameterFileError) as exc:
+        print(f"trms-diagnose: {exc}", file=sys.stderr)
+        return 2
+    extra: dict[str, Any] = {"input_scale": args.input_scale, "input_limit_v": args.input_limit, "data": ds.report.summary()}
+    params = base.params
+    if args.calibrate:
+        try:
+            params, record = calibrate(ds, params, window_s=args.window, progress=not args.quiet)
+        except ValueError as exc:
+            print(f"trms-diagnose: {exc}", file=sys.stderr)
+            return 2
+        base = ModelConfig(params=params, effects=base.effects, name=f"{base.name or 'model'}_calibrated", source="calibrated")
+        args.out.mkdir(parents=True, exist_ok=True)
+        dump_config(base, args.out / "calibrated.yaml")
+        extra["calibration"] = record
+    d = diagnose(ds, params=params, window_s=args.window, progress=not args.quiet)
+    rep = write_report(d, args.out, str(args.data), base, extra)
+    print(f"verdict: {d.verdict}" + (f" ({d.reason})" if d.reason else ""))
+    for f in d.findings:
+        print(f"  {f.effect} on {f.channel}: " + ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" for k, v in f.parameters.items())
+              + f"; gain {f.gain}")
+    if d.fit_nominal:
+        print(f"  validation fit: nominal {d.fit_nominal}, extended {d.fit_extended}")
+    print(f"  report: {args.out / 'report.md'}" + (f"; extended model: {rep['extended_parameter_file']}" if d.effects else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
