@@ -62,3 +62,9 @@ def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_p
     report = run_report(rec.bag, tmp_path / "identification", axes=("pitch",))
     assert report["axes"]["pitch"]["methods"]["oe"]["fit_estimation_percent"] > 80
     assert report["axes"]["pitch"]["nonlinear_model_fit_percent"] > 95  # the simulator's own model
+
+    # and the diagnosis reads it too: the simulator's own nominal model explains it
+    from trms_identification.datasets import load_bag
+    from trms_identification.diagnose import diagnose
+
+    assert diagnose(load_bag(rec.bag)).verdict == "none"

@@ -9,12 +9,12 @@ from hidden_effects import KINDS, channel_of, make_case, parameters_close
 from trms_identification.diagnose import diagnose
 
 
-def run_suite(seeds: range, excitation: str) -> None:
+def run_suite(seeds: range, excitation: str, duration_s: float = 120.0) -> None:
     """Diagnose every case; print the confusion matrix; assert the issue's rates."""
     confusion: Counter = Counter()
     named, recovered, clean_ok, with_effect, clean, lines = 0, 0, 0, 0, 0, []
     for seed in seeds:
-        case = make_case(seed, excitation)
+        case = make_case(seed, excitation, duration_s)
         d = diagnose(case.data)  # sees the data only
         hidden = {(e.name, channel_of(e)) for e in case.effects}
         found = {(f.effect, f.channel): f for f in d.findings}

@@ -15,7 +15,9 @@ windows. It is accepted when, on the validation windows, it lowers the normalise
 a one-sided Wilcoxon signed-rank test over windows at level ``alpha`` (the window, not the sample,
 is the unit: output-error residuals are correlated within a window, so a sample-level F-test would
 be invalid), by at least ``min_gain`` of the error of the model so far, with parameters beyond the detection
-limits of :data:`DETECTION_LIMITS` (a dead zone of 0.01 V only soaks up other errors). Accepted candidates are added one at a time (forward
+limits of :data:`DETECTION_LIMITS` (a dead zone of 0.01 V only soaks up other errors). Once the
+effects are selected, their parameters are refitted in turn on all windows; the reported gains are
+validation-window fits with and without each effect. Accepted candidates are added one at a time (forward
 selection, up to ``max_effects``), the next ones tested on top of them; the accepted set is then
 refitted in turn.
 
@@ -59,12 +61,13 @@ from trms_sim.params import ModelParams, default_params, params_from_mapping
 __all__ = ["Candidate", "Finding", "Diagnosis", "CALIBRATED", "calibrate", "candidates", "diagnose", "noise_level"]
 
 #: Parameters the grey-box calibration fits (the motor gains k stay: they are degenerate with b1, b2).
-CALIBRATED = ("T11", "T21", "b1", "a1", "Mg", "B1psi", "I1", "b2", "a2", "B1phi", "I2", "kc")
+CALIBRATED = ("T11", "T21", "b1", "a1", "Mg", "B1psi", "I1", "b2", "a2", "B1phi", "B2phi", "I2", "kc", "Kgy")
 SIGNED = ("kc",)  # the direction of the cross reaction differs between rigs
 
 OUTPUTS = ("pitch", "yaw")
+NOISE_FLOOR_RAD = 1e-4
 #: Smallest departure from "no effect" that is taken as an effect (below it a fit only soaks up other errors).
-DETECTION_LIMITS = {"threshold_v": (0.0, 0.05), "backward_gain": (1.0, 0.1), "width_v": (0.0, 0.05), "delay_s": (0.0, 0.02),
+DETECTION_LIMITS = {"threshold_v": (0.0, 0.05), "backward_gain": (1.0, 0.1), "width_v": (0.0, 0.05), "delay_s": (0.0, 0.03),
                     "stiffness_nm_per_rad": (0.0, 0.005), "limit_rad": (None, None), "drift_per_min": (0.0, 0.02),
                     "offset_rad": (0.0, 0.01), "gain": (1.0, 0.1), "rest_rad": (None, None)}
 DELAY_GRID_S = np.array([0.02, 0.04, 0.06, 0.08, 0.1, 0.13, 0.16, 0.2, 0.25, 0.3, 0.4, 0.5])
@@ -132,9 +135,15 @@ def candidates(ds: Dataset) -> list[Candidate]:
 
 
 def noise_level(y: np.ndarray) -> float:
-    """Standard deviation (rad) of white measurement noise on y, from its second differences."""
+    """Standard deviation (rad) of the measurement noise on y: white noise from the second differences
+    (robustly), and at least the encoder's quantisation noise q / sqrt(12) (q: the smallest step seen)
+    and :data:`NOISE_FLOOR_RAD` (resampled or filtered records hide their noise)."""
     d2 = np.diff(y, 2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+    white = 1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0)
+    steps = np.abs(np.diff(y))
+    steps = steps[steps > 1e-12]
+    quantum = float(np.min(steps)) if steps.size else 0.0
+    return float(max(white, quantum / math.sqrt(12.0), NOISE_FLOOR_RAD))
 
 
 @dataclass
@@ -356,7 +365,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = win.simulate([_tile(e, 1) for _, _, e in accepted], 1, val)[0] if accepted else y_nom_val
         rms = [float(np.sqrt(np.mean((win.y_win[val][..., i] - y_cur[..., i]) ** 2))) for i in range(2)]
-        if all(r <= noise_factor * max(noise[o], 1e-4) for r, o in zip(rms, OUTPUTS)):
+        if all(r <= noise_factor * noise[o] for r, o in zip(rms, OUTPUTS)):
             break
         results = []
         base = [e for _, _, e in accepted]
@@ -382,14 +391,16 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         rel, p_val, cand, p, eff, cv, yv = max(ok, key=lambda r: r[0])
         accepted.append((cand, p, eff))
         current_val_cost = cv
-        # the next round tries the most promising of the rest on top of this one
-        pool = [r[2] for r in sorted(results, key=lambda r: -r[0])[:6] if r[2] is not cand]
-    # refit each accepted effect given the others, then measure each one's contribution
-    if len(accepted) > 1:
-        for i, (cand, _p, _e) in enumerate(accepted):
-            others = [e for j, (_, _, e) in enumerate(accepted) if j != i]
-            p, _ = _fit_candidate(win, cand, others, est)
-            accepted[i] = (cand, p, cand.build(p))
+        # the next round tries every other candidate on top of this one (one that the first effect's
+        # error hid can rank low in this round)
+        pool = [r[2] for r in results if r[2] is not cand]
+    # the selected effects' parameters, refitted in turn given the others on every window (selection
+    # was made on the validation windows above; the final values use all the data)
+    every = np.arange(w)
+    for i, (cand, _p, _e) in enumerate(accepted):
+        others = [e for j, (_, _, e) in enumerate(accepted) if j != i]
+        p, _ = _fit_candidate(win, cand, others, every)
+        accepted[i] = (cand, p, cand.build(p))
     effects = [e for _, _, e in accepted]
     y_ext_val = win.simulate([_tile(e, 1) for e in effects], 1, val)[0] if effects else y_nom_val
     fit_extended = _fits(win, y_ext_val, val)
@@ -412,7 +423,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     if findings:
         verdict = "explained"
     else:
-        within = all(rms_nom[o] <= noise_factor * max(noise[o], 1e-4) for o in OUTPUTS)
+        within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
         verdict = "none" if within else "unexplained"
     departures = _departures(win, y_nom_val, val, noise)
     series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
@@ -426,7 +437,7 @@ def _beyond_limits(p: dict[str, float]) -> bool:
     """The fitted parameters depart from "no effect" by at least the detection limit."""
     for name, v in p.items():
         neutral, limit = DETECTION_LIMITS.get(name, (None, None))
-        if neutral is not None and abs(v - neutral) < limit:
+        if neutral is not None and abs(v - neutral) <= limit:
             return False
     return True
 
