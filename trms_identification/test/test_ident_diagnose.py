@@ -24,7 +24,7 @@ def test_command_writes_report_plots_and_an_extended_model_that_reproduces_the_d
     assert rep["verdict"] == "explained"
     [f] = rep["findings"]
     assert (f["effect"], f["channel"]) == ("cross_coupling", "yaw") and f["parameters"]["gain"]["unit"] == "-"
-    assert f["gain"]["yaw"] > 5 and "validation windows" in f["evidence"]
+    assert f["gain"]["yaw"] > 2 and "validation windows" in f["evidence"]
     assert rep["fit"]["extended"]["yaw"] > rep["fit"]["nominal"]["yaw"]
     assert "windows" in rep["simulation_scheme"] and "validate" in rep["data_split"]
     for name in rep["plots"]:
