@@ -124,11 +124,7 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
                                    f"within {timeout_s:g} s; logs in {graph.run_dir}")
             graph.check_alive()
         if bag is not None:  # the recorder ends itself once the experiment's last sample is in
-            while graph.procs["recorder"].poll() is None:
-                executor.spin_once(timeout_sec=0.05)
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"the recorder did not finish within {timeout_s:g} s; logs in {graph.run_dir}")
-            graph.check_alive()
+            wait_for_recorder(graph, executor, deadline, "the closed loop")
     finally:
         graph.stop()
         executor.shutdown()
@@ -174,6 +170,16 @@ def _start_recorder(graph: Graph, node: Any, executor: Any, config: dict, bag: P
     }
     start_recorder(graph, node, executor, bag, storage=storage, stop_at_s=float(config["duration_s"]), metadata=meta,
                    deadline=deadline, wait_for=("/trms/state", "/trms/controller/yaw/status", "/clock", "/trms/rotor_voltage"))
+
+
+def wait_for_recorder(graph: Graph, executor: Any, deadline: float, what: str) -> None:
+    """Spin until the recorder node has closed its bag and exited (at the experiment's end)."""
+    while graph.procs["recorder"].poll() is None:
+        executor.spin_once(timeout_sec=0.05)
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{what}: the recorder did not finish in time; logs in {graph.run_dir}")
+    graph.check_alive()
 
 
 def release_when_recorded(graph: Graph, node: Any, executor: Any, topics: dict[str, int], deadline: float) -> None:

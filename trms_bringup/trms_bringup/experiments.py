@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from trms_bringup.closed_loop import SIMULATOR, release_when_recorded, start_recorder
+from trms_bringup.closed_loop import SIMULATOR, release_when_recorded, start_recorder, wait_for_recorder
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 from trms_control.profiles import profile_from_mapping, static_characteristic_staircase
 
@@ -127,12 +127,7 @@ def run_experiment(sched: Schedule, bag: Path, *, storage: str = "mcap", simulat
                                                        "u_tail_v": sched.u_tail_v, "duration_s": sched.duration_s}))
         # the simulator stays at t = 0 until the recorder has every topic
         release_when_recorded(graph, node, executor, {"/trms/state": 1, "/clock": 1, "/trms/rotor_voltage": 1}, deadline)
-        while graph.procs["recorder"].poll() is None:
-            executor.spin_once(timeout_sec=0.1)
-            graph.check_alive()
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"experiment {sched.name} did not finish within {timeout_s:g} s; logs in {graph.run_dir}")
-        graph.check_alive()
+        wait_for_recorder(graph, executor, deadline, f"experiment {sched.name}")
     finally:
         graph.stop()
         executor.shutdown()
