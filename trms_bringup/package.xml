@@ -10,6 +10,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>trms_interfaces</exec_depend>
   <exec_depend>trms_sim</exec_depend>
+  <exec_depend>trms_control</exec_depend>
+  <exec_depend>trms_identification</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -12,6 +12,10 @@
   <exec_depend>trms_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>trms_control</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- rosbags (pip), used to write and read rosbag2 bags -->
   <test_depend>python3-pytest</test_depend>
 
   <export>
