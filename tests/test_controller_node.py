@@ -34,8 +34,9 @@ def test_controller_node_skips_bad_states_times_out_to_zero_volts_and_validates_
         ros.spin_until(lambda: len(cmds) > n, 5, f"the answer to the state at {t} s")
         return cmds[-1]
 
-    sp_pub.publish(AxisSetpoint(axis=AxisSetpoint.AXIS_PITCH, value=0.3))
-    ros.spin_for(0.3)
+    for _ in range(2):  # (a busy machine can take a while to deliver the first message of a new match)
+        sp_pub.publish(AxisSetpoint(axis=AxisSetpoint.AXIS_PITCH, value=0.3))
+        ros.spin_for(0.5)
     first = state(0.0, 0.1)
     assert first.channels == RotorVoltage.CHANNEL_MAIN and first.u_main == pytest.approx(0.2)  # kp * (0.3 - 0.1)
     assert state(0.01, math.nan).u_main == pytest.approx(0.2)  # NaN: skipped, last command held

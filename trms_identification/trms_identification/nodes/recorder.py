@@ -24,14 +24,13 @@ from typing import Any
 
 import yaml
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from trms_identification.bag import DEFAULT_TOPICS, BagError, BagRecorder, header_stamp_ns, typestore
 from trms_interfaces.srv import StartRecording, StopRecording
 from trms_sim.nodes.runtime import declare, run_node
 
-QOS_DEPTH = 1000
 DRAIN_QUIET_S = 1.0  # at the experiment's end, wall time without messages after which topics still behind are given up
 DRAIN_SETTLE_S = 0.2  # and after which the end is taken as complete once every topic reached it
 
@@ -91,7 +90,9 @@ class Recorder(Node):
                              read_only=True)
         if durability not in ("transient_local", "volatile"):
             raise ValueError(f"parameter durability: {durability!r} is not transient_local or volatile")
-        qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+        # keep-all: the DDS layer takes (and acknowledges) every sample at once, however far this
+        # Python callback lags behind on a busy machine; a keep-last reader would drop the oldest
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if durability == "transient_local" else DurabilityPolicy.VOLATILE)
         for topic, msgtype in self.topic_types.items():
             self.create_subscription(_ros_type(msgtype), topic, self._writer_for(topic), qos, raw=True)
