@@ -302,7 +302,7 @@ def _fit_candidate(win: _Windows, cand: Candidate, base: list[Effect], est: np.n
         mesh = np.meshgrid(*grids, indexing="ij")
         flat = {n: m.ravel() for n, m in zip(names, mesh)}
         p_count = mesh[0].size
-        effects = [_tile(e, p_count) for e in base] + [cand.build(flat)]
+        effects = [*base, cand.build(flat)]
         c = win.costs(win.simulate(effects, p_count, est), est).sum(axis=1)
         i = int(np.argmin(c))
         if c[i] < best_c:
@@ -315,11 +315,6 @@ def _fit_candidate(win: _Windows, cand: Candidate, base: list[Effect], est: np.n
             new.append(np.unique(np.clip(np.linspace(v - step, v + step, 7 if len(names) == 1 else 5), lo, hi)))
         grids = new
     return best_p, best_c
-
-
-def _tile(e: Effect, p_count: int) -> Effect:
-    """A fixed effect (float parameters) for P batch members: floats broadcast, so a fresh copy does."""
-    return type(e)(**e.parameters())
 
 
 def _fits(win: _Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:
@@ -363,7 +358,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     pool = cands
     for _round in range(max_effects):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
-        y_cur = win.simulate([_tile(e, 1) for _, _, e in accepted], 1, val)[0] if accepted else y_nom_val
+        y_cur = win.simulate([e for _, _, e in accepted], 1, val)[0] if accepted else y_nom_val
         rms = [float(np.sqrt(np.mean((win.y_win[val][..., i] - y_cur[..., i]) ** 2))) for i in range(2)]
         if all(r <= noise_factor * noise[o] for r, o in zip(rms, OUTPUTS)):
             break
@@ -375,7 +370,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 continue
             p, _ = _fit_candidate(win, cand, base, est)
             eff = cand.build(p)
-            yv = win.simulate([_tile(e, 1) for e in base] + [_tile(eff, 1)], 1, val)[0]
+            yv = win.simulate([*base, eff], 1, val)[0]
             cv = win.costs(yv[None], val)[0]
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
@@ -402,12 +397,12 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         p, _ = _fit_candidate(win, cand, others, every)
         accepted[i] = (cand, p, cand.build(p))
     effects = [e for _, _, e in accepted]
-    y_ext_val = win.simulate([_tile(e, 1) for e in effects], 1, val)[0] if effects else y_nom_val
+    y_ext_val = win.simulate(effects, 1, val)[0] if effects else y_nom_val
     fit_extended = _fits(win, y_ext_val, val)
     findings = []
     for cand, p, eff in accepted:
         others = [e for e in effects if e is not eff]
-        y_wo = win.simulate([_tile(e, 1) for e in others], 1, val)[0] if others else y_nom_val
+        y_wo = win.simulate(others, 1, val)[0] if others else y_nom_val
         fit_wo = _fits(win, y_wo, val)
         cost_wo = win.costs(y_wo[None], val)[0]
         cost_w = win.costs(y_ext_val[None], val)[0]
