@@ -1,10 +1,15 @@
 """Benchmark: the closed loop over DDS, in lock-step (speed against real time) and in real time (latency).
 
+Both compare the nodes composed in one container process (``trms_bringup.container``, the default
+of ``run_closed_loop``) with the baseline a user would otherwise run: one process per node.
+
 1. Lock-step: the demo's graph (simulator, two controllers, set-point generator) for 60 s of plant
-   time; prints plant seconds per wall second (required: at least 10).
-2. Real time at 100 Hz for ``--seconds``: a probe node hears each state and the controllers'
-   commands answering it; prints the 50th/99th percentile of state -> command latency (required:
-   under 2 ms at the 99th) and the periods the simulator missed (gaps over 1.5 periods).
+   time, wall time from the first process start to the last sample (start-up included); prints
+   plant seconds per wall second (required: at least 10), also with the recorder writing a bag.
+2. Real time at 100 Hz for ``--seconds``: the simulator times its own loop (``trms_sim.timing``):
+   from publishing each state to the arrival of both controllers' commands stamped like it, and the
+   periods its timer missed (gaps over 1.5 periods); required: p99 under 2 ms, no missed period.
+   Beside it, the machine's floor: how late a bare busy-waiting Python loop meets 10 ms deadlines.
 
     .venv/bin/python benchmarks/bench_closed_loop.py [--seconds 60]
 """
@@ -13,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import tempfile
 import time
 from pathlib import Path
@@ -20,83 +26,91 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from trms_bringup.closed_loop import CONTROLLER, NODE_NAMES, SETPOINTS, SIMULATOR, run_closed_loop
+from trms_bringup.closed_loop import CONTROLLER, LOOP, NODE_NAMES, SETPOINTS, SIMULATOR, run_closed_loop
 from trms_bringup.demo import CLOSED_LOOP_CONFIG
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 
+SUMMARY = re.compile(r"real time over the run: (\d+) periods, state->command latency p50 (\S+) ms, p99 (\S+) ms, "
+                     r"max (\S+) ms \((\d+) answered, (\d+) not\), (\d+) missed periods")
+
 
 def lockstep(config: dict, out: Path) -> dict:
-    rec = run_closed_loop(config, out / "lockstep")
-    plant = float(rec.state["t"][-1])
-    return {"figure": "lockstep_closed_loop", "plant_s": plant, "wall_s": round(rec.wall_s, 2),
-            "real_time_factor": round(plant / rec.wall_s, 2), "required_factor": 10}
+    figures = {}
+    for name, kwargs in (("composed", {}), ("composed_with_bag", {"bag": out / "bag"}), ("processes", {"composed": False})):
+        rec = run_closed_loop(config, out / name, **kwargs)
+        plant = float(rec.state["t"][-1])
+        figures[name] = {"plant_s": plant, "wall_s": round(rec.wall_s, 2), "real_time_factor": round(plant / rec.wall_s, 2)}
+    return {"figure": "lockstep_closed_loop_60s", **figures, "required_factor": 10,
+            "ratio_composed_to_processes": round(figures["composed"]["real_time_factor"] / figures["processes"]["real_time_factor"], 2)}
 
 
-def real_time(config: dict, out: Path, seconds: float) -> dict:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-    from trms_interfaces.msg import PlantState, RotorVoltage
-
-    env = isolated_env()
-    sim = dict(config["simulator"], clock_mode="real_time")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("trms_latency_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    heard: dict[int, float] = {}
-    answered: dict[int, list[float]] = {}
-    stamps: list[int] = []
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-    def on_state(m: PlantState) -> None:
-        key = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-        heard[key] = time.perf_counter()
-        stamps.append(key)
-
-    def on_cmd(m: RotorVoltage) -> None:
-        key = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-        if key in heard:
-            answered.setdefault(key, []).append(time.perf_counter() - heard[key])
-
-    node.create_subscription(PlantState, "trms/state", on_state, qos)
-    node.create_subscription(RotorVoltage, "trms/rotor_voltage", on_cmd, qos)
-    graph = Graph(out / "realtime" / "logs", env)
+def real_time_run(config: dict, out: Path, seconds: float, composed: bool) -> dict:
+    """Run the graph in real time for ``seconds`` of wall time; the simulator's own timing summary."""
+    sim = dict(config["simulator"], clock_mode="real_time", timing_report_s=0.0)
+    specs = [NodeSpec(CONTROLLER, key, dict(config[key], sync_setpoint=False), NODE_NAMES[key]) for key in NODE_NAMES]
+    specs.append(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+    specs.append(NodeSpec(SIMULATOR, "simulator", sim))  # last: the others are there when it starts ticking
+    graph = Graph(out / "logs", isolated_env())
     try:
-        for key in ("pitch_controller", "yaw_controller"):
-            params = dict(config[key], sync_setpoint=False)
-            graph.start(NodeSpec(CONTROLLER, key, params, NODE_NAMES[key]))
-        graph.start(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
-        graph.start(NodeSpec(SIMULATOR, "simulator", sim))
-        t_end = None
-        while t_end is None or time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.01)
-            if t_end is None and len(answered) > 100:  # all nodes up: start counting
-                heard.clear(), answered.clear(), stamps.clear()
-                t_end = time.monotonic() + seconds
+        if composed:
+            graph.start_composed(LOOP, specs)
+        else:
+            for spec in specs:
+                graph.start(spec)
+                time.sleep(1.0 if spec.module == SIMULATOR else 0.0)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            time.sleep(0.5)
             graph.check_alive()
     finally:
         graph.stop()
-        ex.shutdown()
-        node.destroy_node()
-        ctx.try_shutdown()
-    lat = np.array([max(v) for v in answered.values() if len(v) >= 2]) * 1e3  # both controllers answered
-    gaps = np.diff(np.array(sorted(stamps))) * 1e-9
-    return {"figure": "real_time_latency", "seconds": seconds, "states": len(stamps), "answered_by_both": int(lat.size),
-            "latency_ms_p50": round(float(np.percentile(lat, 50)), 3), "latency_ms_p99": round(float(np.percentile(lat, 99)), 3),
-            "required_p99_ms": 2.0, "missed_periods": int(np.sum(gaps > 0.015))}
+    label = LOOP if composed else "simulator"
+    match = SUMMARY.search(graph.log_text(label))
+    if match is None:
+        raise RuntimeError(f"no timing summary in the simulator's log {graph.run_dir / (label + '.log')}")
+    periods, p50, p99, mx, answered, unanswered, missed = match.groups()
+    return {"periods": int(periods), "answered": int(answered), "unanswered": int(unanswered),
+            "latency_ms_p50": float(p50), "latency_ms_p99": float(p99), "latency_ms_max": float(mx), "missed_periods": int(missed)}
+
+
+def machine_floor(seconds: float, period_s: float = 0.01) -> dict:
+    """What the machine allows any program: a Python loop that busy-waits for each 10 ms deadline.
+
+    Its lateness is the scheduler's (a virtual machine's host taking the CPU away); no node can do
+    better than this loop, which does nothing else.
+    """
+    n = int(seconds / period_s)
+    late = np.empty(n)
+    t0 = time.perf_counter()
+    for k in range(n):
+        target = t0 + (k + 1) * period_s
+        while (now := time.perf_counter()) < target:
+            pass
+        late[k] = now - target
+    late *= 1e3
+    return {"seconds": seconds, "lateness_ms_p50": round(float(np.median(late)), 3),
+            "lateness_ms_p99": round(float(np.percentile(late, 99)), 3), "lateness_ms_max": round(float(late.max()), 3),
+            "deadlines_late_over_2ms": int(np.sum(late > 2.0)), "deadlines": n}
+
+
+def real_time(config: dict, out: Path, seconds: float) -> dict:
+    floor = machine_floor(min(seconds, 20.0))
+    composed = real_time_run(config, out / "rt_composed", seconds, True)
+    processes = real_time_run(config, out / "rt_processes", seconds, False)
+    return {"figure": "real_time_latency_100Hz", "seconds": seconds, "composed": composed, "processes": processes,
+            "machine_floor_busy_loop": floor,
+            "required_p99_ms": 2.0, "required_missed_periods": 0,
+            "ratio_p99_processes_to_composed": round(processes["latency_ms_p99"] / composed["latency_ms_p99"], 1)}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0, help="length of the real-time run, s")
+    ap.add_argument("--seconds", type=float, default=60.0, help="length of each real-time run, s")
     args = ap.parse_args()
     config = yaml.safe_load(CLOSED_LOOP_CONFIG.read_text())
     with tempfile.TemporaryDirectory() as tmp:
-        print(json.dumps(lockstep(config, Path(tmp))))
-        print(json.dumps(real_time(config, Path(tmp), args.seconds)))
+        print(json.dumps(lockstep(config, Path(tmp))), flush=True)
+        print(json.dumps(real_time(config, Path(tmp), args.seconds)), flush=True)
 
 
 if __name__ == "__main__":

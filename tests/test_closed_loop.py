@@ -68,3 +68,16 @@ def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_p
     from trms_identification.diagnose import diagnose
 
     assert diagnose(load_bag(rec.bag)).verdict == "none"
+
+
+def test_one_process_per_node_gives_the_composed_run_bit_for_bit(tmp_path, domain_id):
+    config = yaml.safe_load(CLOSED_LOOP_CONFIG.read_text())
+    config["duration_s"] = 8.0
+    config["setpoints"]["yaw"]["t0"] = 2.0
+    composed = run_closed_loop(config, tmp_path / "composed", domain_id=domain_id, timeout_s=200)
+    processes = run_closed_loop(config, tmp_path / "processes", domain_id=domain_id, timeout_s=200, composed=False)
+    for rec in (composed, processes):
+        assert rec.state["t"].size == 801 and rec.status["yaw"]["t"].size == 801
+    for name in ("pitch", "yaw", "u_main", "u_tail"):
+        assert np.array_equal(composed.state[name], processes.state[name]), name  # lock-step: the same commands, the same run
+    assert np.ptp(composed.state["yaw"]) > 0.1  # the yaw step was followed

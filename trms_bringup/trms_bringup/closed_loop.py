@@ -1,6 +1,6 @@
 """The closed loop over topics: simulator, one controller per axis, set-point generator.
 
-:func:`run_closed_loop` starts the four nodes as processes on a DDS domain of their own, records
+:func:`run_closed_loop` starts the four nodes (one container process, or a process each) on a DDS domain of their own, records
 the plant state, the set-points and the controllers' status from an in-process rclpy node until
 ``duration_s`` of plant time, optionally changes parameters at given plant times through the
 parameter services (as ``ros2 param set`` would), and returns the recording.
@@ -18,13 +18,17 @@ import yaml
 
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 from trms_sim.figures import save_figure
+from trms_sim.nodes.executor import LeanExecutor
 
 SIMULATOR = "trms_sim.nodes.simulator"
 CONTROLLER = "trms_control.nodes.controller"
 SETPOINTS = "trms_control.nodes.setpoint_generator"
 RECORDER = "trms_identification.nodes.recorder"
 RELEASE_GRACE_S = 0.5
+COMPOSED_GRACE_S = 0.05
 NODE_NAMES = {"pitch_controller": "trms_pitch_controller", "yaw_controller": "trms_yaw_controller"}
+LOOP = "loop"  # label of the container process of a composed run
+RECORDER_TOPICS = ("/trms/state", "/trms/controller/yaw/status", "/clock", "/trms/rotor_voltage")
 
 
 @dataclass
@@ -45,15 +49,18 @@ def _collect(rows: list[tuple], names: tuple[str, ...]) -> dict[str, np.ndarray]
 
 def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None, timeout_s: float = 600.0,
                     actions: list[tuple[float, str, dict]] | None = None, bag: Path | None = None,
-                    storage: str = "mcap") -> Recording:
+                    storage: str = "mcap", composed: bool = True) -> Recording:
     """Run the graph for ``config['duration_s']`` of plant time; ``actions`` are (t_s, node key, {param: value}).
 
     With ``bag``, the recorder node (``trms_identification.nodes.recorder``) records every topic of
     the experiment to that new bag folder, with the set-point profile, the controllers' parameters
     and the model file as the experiment's metadata, and closes it at the end.
+
+    ``composed`` (default) runs the nodes (and the recorder) in one container process
+    (:mod:`trms_bringup.container`), still separate nodes on DDS topics: several times faster in
+    lock-step than one process per node (``composed=False``), which is how they run on separate machines.
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from trms_bringup.scripting import set_parameters
@@ -66,7 +73,7 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("trms_demo_recorder", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = LeanExecutor(context=ctx)
     executor.add_node(node)
     states: list[tuple] = []
     status: dict[str, list[tuple]] = {"pitch": [], "yaw": []}
@@ -87,33 +94,54 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
                 rows.append((t, m.setpoint, m.measurement, m.output, m.p_term, m.i_term, m.d_term, m.ff_term, float(m.saturated)))
         return cb
 
-    node.create_subscription(PlantState, "trms/state", on_state, qos)
+    state_sub = node.create_subscription(PlantState, "trms/state", on_state, qos)
     for axis in ("pitch", "yaw") if bag is None else ():  # with a bag, the recording is read back from it
         node.create_subscription(ControllerStatus, f"trms/controller/{axis}/status", on_status(axis), qos)
     done_actions = []
     graph = Graph(out_dir / "logs", env)
+    deadline = started + timeout_s
+    topics = {"/trms/state": 1, "/clock": 1, "/trms/rotor_voltage": 2, "/trms/setpoint/pitch": 1,
+              "/trms/setpoint/yaw": 1, "/trms/controller/pitch/status": 1, "/trms/controller/yaw/status": 1}
+    recorder_label = LOOP if composed else "recorder"
     try:
+        if composed:  # every node in one process; the simulator holds t = 0 until released
+            specs = [NodeSpec(SIMULATOR, "simulator", dict(config["simulator"], paused=True))]
+            specs += [NodeSpec(CONTROLLER, key, dict(config[key]), NODE_NAMES[key]) for key in NODE_NAMES]
+            specs.append(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+            if bag is not None:
+                specs.append(recorder_spec(Path(bag), storage=storage, **_recorder_options(config)))
+            graph.start_composed(LOOP, specs)
+            if bag is not None:
+                wait_for_subscribers(graph, node, executor, RECORDER_TOPICS, deadline)
+        else:
+            if bag is not None:
+                graph.start(recorder_spec(Path(bag), storage=storage, **_recorder_options(config)))
+                wait_for_subscribers(graph, node, executor, RECORDER_TOPICS, deadline)
+            graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"], paused=True)))
+            _spin_until(lambda: states, graph, executor, deadline, "no plant state")
+            for key in NODE_NAMES:
+                graph.start(NodeSpec(CONTROLLER, key, dict(config[key]), NODE_NAMES[key]))
+            graph.start(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+        # the simulator holds t = 0 (publishing it again every 0.2 s, the controllers answering) until
+        # whoever records has heard every topic: the recorder node, or else this node
         if bag is not None:
-            _start_recorder(graph, node, executor, config, Path(bag), storage, started + timeout_s)
-        # the simulator holds t = 0 until commands arrive: start the rest once the recorder hears it,
-        # so that the recording starts at t = 0; with a bag, the simulator is also paused until the
-        # recorder has every topic
-        graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"], paused=bag is not None)))
-        deadline = started + timeout_s
-        while not states:
-            executor.spin_once(timeout_sec=0.05)
-            graph.check_alive()
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"no plant state within {timeout_s:g} s; logs in {graph.run_dir}")
-        graph.start(NodeSpec(CONTROLLER, "pitch_controller", dict(config["pitch_controller"]), NODE_NAMES["pitch_controller"]))
-        graph.start(NodeSpec(CONTROLLER, "yaw_controller", dict(config["yaw_controller"]), NODE_NAMES["yaw_controller"]))
-        graph.start(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
-        if bag is not None:
-            release_when_recorded(graph, node, executor, {"/trms/state": 1, "/clock": 1, "/trms/rotor_voltage": 2,
-                                                          "/trms/setpoint/pitch": 1, "/trms/setpoint/yaw": 1,
-                                                          "/trms/controller/pitch/status": 1, "/trms/controller/yaw/status": 1},
-                                  deadline)
-        while not states or states[-1][0] < duration - 1e-9:
+            release_when_recorded(graph, node, executor, topics, deadline, label=recorder_label,
+                                  grace_s=COMPOSED_GRACE_S if composed else RELEASE_GRACE_S)
+        else:
+            _spin_until(lambda: states and all(status.values()), graph, executor, deadline,
+                        "no plant state and status of both controllers")
+            _unpause(node, executor)
+
+        def reached(rows: list[tuple]) -> bool:
+            return bool(rows) and rows[-1][0] >= duration - 1e-9
+
+        # without a bag, this node records: until the last state and both controllers' last status;
+        # with a bag, it follows the plant only for the actions (each state it hears costs the graph a
+        # delivery to another process), then waits for the recorder
+        while not (reached(states) and (bag is not None or all(reached(r) for r in status.values()))):
+            if bag is not None and not pending:
+                node.destroy_subscription(state_sub)
+                break
             executor.spin_once(timeout_sec=0.05)
             if pending and states and states[-1][0] >= pending[0][0]:
                 t_act, key, values = pending.pop(0)
@@ -123,8 +151,8 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
                 raise TimeoutError(f"the closed loop reached t = {states[-1][0] if states else 0:.2f} s of {duration:g} s "
                                    f"within {timeout_s:g} s; logs in {graph.run_dir}")
             graph.check_alive()
-        if bag is not None:  # the recorder ends itself once the experiment's last sample is in
-            wait_for_recorder(graph, executor, deadline, "the closed loop")
+        if bag is not None:  # the recorder ends itself once the experiment's last sample is in (and its container)
+            wait_for_recorder(graph, executor, deadline, "the closed loop", label=recorder_label)
     finally:
         graph.stop()
         executor.shutdown()
@@ -160,21 +188,36 @@ def recording_from_bag(bag: Path, actions: list | None = None, wall_s: float = 0
     return Recording(state, status, list(actions or []), wall_s, bag)
 
 
-def _start_recorder(graph: Graph, node: Any, executor: Any, config: dict, bag: Path, storage: str, deadline: float) -> None:
-    """Start the recorder node for a closed-loop run (its metadata: profile, controllers, model file)."""
+def _recorder_options(config: dict) -> dict:
+    """The recorder's stop time and the experiment's metadata: profile, controllers, model file."""
     meta = {
         "rig": "trms_sim",
         "profile": yaml.safe_dump(config["setpoints"], sort_keys=False),
         "model_file": str(config["simulator"].get("model_file", "") or "feedback_33_220 (default)"),
         "controller_parameters": yaml.safe_dump({k: config[k] for k in NODE_NAMES}, sort_keys=False),
     }
-    start_recorder(graph, node, executor, bag, storage=storage, stop_at_s=float(config["duration_s"]), metadata=meta,
-                   deadline=deadline, wait_for=("/trms/state", "/trms/controller/yaw/status", "/clock", "/trms/rotor_voltage"))
+    return {"stop_at_s": float(config["duration_s"]), "metadata": meta}
 
 
-def wait_for_recorder(graph: Graph, executor: Any, deadline: float, what: str) -> None:
-    """Spin until the recorder node has closed its bag and exited (at the experiment's end)."""
-    while graph.procs["recorder"].poll() is None:
+def _spin_until(condition: Any, graph: Graph, executor: Any, deadline: float, what: str) -> None:
+    while not condition():
+        executor.spin_once(timeout_sec=0.05)
+        graph.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{what} in time; logs in {graph.run_dir}")
+
+
+def _unpause(node: Any, executor: Any) -> None:
+    from trms_bringup.scripting import set_parameters
+
+    [result] = set_parameters(node, "/trms_simulator", {"paused": False}, executor=executor)
+    if not result.successful:
+        raise RuntimeError(f"the simulator refused to start: {result.reason}")
+
+
+def wait_for_recorder(graph: Graph, executor: Any, deadline: float, what: str, label: str = "recorder") -> None:
+    """Spin until the recorder node has closed its bag and its process (``label``) exited, at the experiment's end."""
+    while graph.procs[label].poll() is None:
         executor.spin_once(timeout_sec=0.05)
         graph.check_alive()
         if time.monotonic() > deadline:
@@ -182,19 +225,20 @@ def wait_for_recorder(graph: Graph, executor: Any, deadline: float, what: str) -
     graph.check_alive()
 
 
-def release_when_recorded(graph: Graph, node: Any, executor: Any, topics: dict[str, int], deadline: float) -> None:
+def release_when_recorded(graph: Graph, node: Any, executor: Any, topics: dict[str, int], deadline: float,
+                          label: str = "recorder", grace_s: float = RELEASE_GRACE_S) -> None:
     """Unpause the simulator once the recorder node has a message of every topic and sees its publishers.
 
-    ``topics`` maps each topic to its number of publishers (two controllers share the command topic).
+    ``topics`` maps each topic to its number of publishers (two controllers share the command topic);
+    ``label`` is the recorder's process (a container's, when composed); ``grace_s``, the time left
+    for matching to settle after the last discovery (nodes of one process match at once).
 
     While paused, the simulator publishes its held state again every 0.2 s and every node answers
     it, so each topic carries messages stamped t = 0 until the recorder has them all; only then
     does plant time start. (DDS discovery of a new process takes up to seconds on a loaded machine.)
     """
-    from trms_bringup.scripting import set_parameters
-
     def missing() -> list[str]:
-        text = graph.log_text("recorder")
+        text = graph.log_text(label)
         publishers: dict[str, int] = {}
         for line in text.splitlines():
             if "publishers of " in line:
@@ -208,32 +252,34 @@ def release_when_recorded(graph: Graph, node: Any, executor: Any, topics: dict[s
             raise TimeoutError(f"the recorder had not every message and publisher of {', '.join(gone)} in time; "
                                f"logs in {graph.run_dir}")
         executor.spin_once(timeout_sec=0.05)
-    settle = time.monotonic() + RELEASE_GRACE_S  # matching follows discovery within milliseconds
+    settle = time.monotonic() + grace_s  # matching follows discovery within milliseconds
     while time.monotonic() < settle:
         executor.spin_once(timeout_sec=0.05)
-    [result] = set_parameters(node, "/trms_simulator", {"paused": False}, executor=executor)
-    if not result.successful:
-        raise RuntimeError(f"the simulator refused to start: {result.reason}")
+    _unpause(node, executor)
 
 
-def start_recorder(graph: Graph, node: Any, executor: Any, bag: Path, *, storage: str, stop_at_s: float, metadata: dict,
-                   deadline: float, wait_for: tuple[str, ...] = ("/trms/state", "/clock", "/trms/rotor_voltage")) -> None:
-    """Start the recorder node (label ``recorder``) and spin ``node`` until it subscribes to every topic of ``wait_for``.
+def recorder_spec(bag: Path, *, storage: str, stop_at_s: float, metadata: dict) -> NodeSpec:
+    """The recorder node (label ``recorder``) for a bag that ends at plant time ``stop_at_s``."""
+    return NodeSpec(RECORDER, "recorder", {"bag_path": str(bag), "storage": storage, "stop_at_s": float(stop_at_s), **metadata})
+
+
+def wait_for_subscribers(graph: Graph, node: Any, executor: Any, topics: tuple[str, ...], deadline: float) -> None:
+    """Spin ``node`` until the recorder subscribes to every topic of ``topics``.
 
     ``node`` must not subscribe to those topics itself (its own subscription would count), except
     ``/trms/state``, for which two subscribers are awaited.
     """
-    params = {"bag_path": str(bag), "storage": storage, "stop_at_s": float(stop_at_s), **metadata}
-    graph.start(NodeSpec(RECORDER, "recorder", params))
-
     def subscribed() -> bool:
-        return all(node.count_subscribers(t) >= (2 if t == "/trms/state" else 1) for t in wait_for)
+        return all(node.count_subscribers(t) >= (2 if t == "/trms/state" else 1) for t in topics)
 
-    while not subscribed():
-        executor.spin_once(timeout_sec=0.05)
-        graph.check_alive()
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"the recorder did not subscribe in time; logs in {graph.run_dir}")
+    _spin_until(subscribed, graph, executor, deadline, "the recorder did not subscribe")
+
+
+def start_recorder(graph: Graph, node: Any, executor: Any, bag: Path, *, storage: str, stop_at_s: float, metadata: dict,
+                   deadline: float, wait_for: tuple[str, ...] = ("/trms/state", "/clock", "/trms/rotor_voltage")) -> None:
+    """Start the recorder node as a process (label ``recorder``) and spin ``node`` until it subscribes to ``wait_for``."""
+    graph.start(recorder_spec(bag, storage=storage, stop_at_s=stop_at_s, metadata=metadata))
+    wait_for_subscribers(graph, node, executor, wait_for, deadline)
 
 
 def plot_closed_loop(rec: Recording, path: Path) -> Path:

@@ -1,8 +1,9 @@
 """The demo (``make demo``): the TRMS node graph over real DDS topics, in simulated time.
 
-By default the closed loop: simulator, FOPID pitch controller, IOPID yaw controller and set-point
-generator as four processes (gains in ``trms_bringup/data/demo_closed_loop.yaml``); it prints the
-step metrics of both axes and writes ``<out>/closed_loop.png``. ``--open-loop`` runs the simulator
+By default the closed loop: simulator, FOPID pitch controller, IOPID yaw controller, set-point
+generator and recorder as separate nodes composed in one container process (``--processes``: a
+process each; gains in ``trms_bringup/data/demo_closed_loop.yaml``); it prints the step metrics of
+both axes and writes ``<out>/closed_loop.png`` and the bag ``<out>/bag``. ``--open-loop`` runs the simulator
 with an open-loop voltage schedule instead (``<out>/open_loop.csv``, ``<out>/open_loop.png``).
 """
 
@@ -105,11 +106,12 @@ def closed_loop_metrics(rec, config: dict) -> dict[str, StepMetrics]:
     return out
 
 
-def summarise_closed_loop(rec, config: dict, metrics: dict[str, StepMetrics]) -> str:
+def summarise_closed_loop(rec, config: dict, metrics: dict[str, StepMetrics], composed: bool = True) -> str:
     """The step metrics a person reads, one axis a line."""
     t = rec.state["t"]
-    lines = [f"closed loop over DDS (lock-step): {len(t)} samples, {t[-1]:.2f} s of plant time in {rec.wall_s:.1f} s "
-             f"of wall time ({t[-1] / rec.wall_s:.1f}x real time)"]
+    how = "nodes composed in one process" if composed else "a process per node"
+    lines = [f"closed loop over DDS (lock-step, {how}): {len(t)} samples, {t[-1]:.2f} s of plant time in {rec.wall_s:.1f} s "
+             f"of wall time, start-up included ({t[-1] / rec.wall_s:.1f}x real time)"]
     for axis, m in metrics.items():
         sp = config["setpoints"][axis]
         c = config[f"{axis}_controller"]
@@ -142,14 +144,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of the experiment, s")
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage of the recorded bag")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain of the run (default: a random free-standing one)")
+    ap.add_argument("--processes", action="store_true", help="closed loop: one process per node instead of one container")
     args = ap.parse_args(argv)
     if not args.open_loop:
         config = yaml.safe_load((args.config or CLOSED_LOOP_CONFIG).read_text())
         bag = args.out / "bag"
         if bag.exists():  # the demo's own output of an earlier run
             shutil.rmtree(bag)
-        rec = run_closed_loop(config, args.out, domain_id=args.domain_id, timeout_s=args.timeout, bag=bag, storage=args.storage)
-        print(summarise_closed_loop(rec, config, closed_loop_metrics(rec, config)))
+        rec = run_closed_loop(config, args.out, domain_id=args.domain_id, timeout_s=args.timeout, bag=bag, storage=args.storage,
+                              composed=not args.processes)
+        print(summarise_closed_loop(rec, config, closed_loop_metrics(rec, config), composed=not args.processes))
         print(f"  plot: {plot_closed_loop(rec, args.out / 'closed_loop.png')}")
         print(f"  recorded: {describe_bag(bag)}")
         return 0

@@ -75,9 +75,28 @@ class Graph:
         self._logs[spec.label] = log
         return proc
 
+    def start_composed(self, label: str, specs: list[NodeSpec]) -> subprocess.Popen:
+        """Start several nodes in one process (:mod:`trms_bringup.container`); output to ``<run_dir>/<label>.log``.
+
+        Each node keeps its parameter file and name; :meth:`log_text` of ``label`` has all their logs.
+        """
+        entries = []
+        for spec in specs:
+            params = write_params_file(self.run_dir / f"{spec.label}.params.yaml", spec.parameters)
+            entries.append({"module": spec.module, "params_file": str(params), "node_name": spec.node_name})
+        composition = self.run_dir / f"{label}.composition.yaml"
+        composition.write_text(yaml.safe_dump({"nodes": entries}, sort_keys=False), encoding="utf-8")
+        log = open(self.run_dir / f"{label}.log", "w")
+        cmd = [sys.executable, "-m", "trms_bringup.container", str(composition)]
+        proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs[label] = proc
+        self._logs[label] = log
+        return proc
+
     def log_text(self, label: str) -> str:
         """What a node has printed so far."""
-        self._logs[label].flush()
+        if not self._logs[label].closed:
+            self._logs[label].flush()
         return (self.run_dir / f"{label}.log").read_text(errors="replace")
 
     def wait(self, label: str, timeout_s: float) -> int:

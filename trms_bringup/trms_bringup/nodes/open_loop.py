@@ -12,6 +12,7 @@ import bisect
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -26,8 +27,8 @@ QOS_DEPTH = 50
 class OpenLoopExperiment(Node):
     """Publishes a piecewise-constant voltage schedule and records the plant's state."""
 
-    def __init__(self) -> None:
-        super().__init__("trms_open_loop")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_open_loop", **node_options)  # options: e.g. cli_args in a container
         self.times = list(declare(self, "times_s", [0.0], "Start time of each level of the schedule, s (increasing)", read_only=True))
         self.u_main = list(declare(self, "u_main_v", [0.0], "Main rotor voltage of each level, V", read_only=True))
         self.u_tail = list(declare(self, "u_tail_v", [0.0], "Tail rotor voltage of each level, V", read_only=True))
@@ -87,6 +88,9 @@ class OpenLoopExperiment(Node):
             f"pitch {last[3]:.4f} rad, yaw {last[4]:.3f} rad"
         )
         self.finished.set_result(0)
+
+
+NODE_CLASS = OpenLoopExperiment  # what a container (trms_bringup.container) instantiates
 
 
 def main(args: list[str] | None = None) -> int:

@@ -65,8 +65,8 @@ def config_from_params(values: dict[str, Any], trim_params: tuple | None) -> Con
 class ControllerNode(Node):
     """ROS shell around :class:`trms_control.controller.PIDController`."""
 
-    def __init__(self) -> None:
-        super().__init__("trms_controller")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_controller", **node_options)  # options: e.g. cli_args in a container
         self.axis = declare(self, "axis", "pitch", "pitch (drives the main rotor) or yaw (drives the tail rotor)", read_only=True)
         if self.axis not in ("pitch", "yaw"):
             raise ValueError(f"parameter axis: {self.axis!r} is not 'pitch' or 'yaw'")
@@ -86,6 +86,8 @@ class ControllerNode(Node):
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.channel = RotorVoltage.CHANNEL_MAIN if self.axis == "pitch" else RotorVoltage.CHANNEL_TAIL
         self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", publisher_qos())
+        self._cmd = RotorVoltage(channels=self.channel)
+        self._status = ControllerStatus(axis=0 if self.axis == "pitch" else 1)
         self.status_pub = self.create_publisher(ControllerStatus, f"trms/controller/{self.axis}/status", publisher_qos())
         self.create_subscription(PlantState, "trms/state", self._on_state, qos)
         self.create_subscription(AxisSetpoint, f"trms/setpoint/{self.axis}", self._on_setpoint, qos)
@@ -190,7 +192,7 @@ class ControllerNode(Node):
 
     # --- output ---------------------------------------------------------------------------------
     def _publish_command(self, state: PlantState, u: float) -> None:
-        cmd = RotorVoltage(channels=self.channel)
+        cmd = self._cmd  # one message object, filled anew (publish serialises it at once)
         cmd.header.stamp = state.header.stamp
         if self.axis == "pitch":
             cmd.u_main = float(u)
@@ -199,15 +201,17 @@ class ControllerNode(Node):
         self.cmd_pub.publish(cmd)
 
     def _publish_status(self, state: PlantState, setpoint: float, y: float, out, *, active: bool, reason: str) -> None:
-        s = ControllerStatus(
-            axis=0 if self.axis == "pitch" else 1, mode=str(self.controller.config.mode), setpoint=float(setpoint),
-            measurement=float(y), error=float(out.error), output=float(out.u), output_unsaturated=float(out.u_unsaturated),
-            p_term=float(out.p), i_term=float(out.i), d_term=float(out.d), ff_term=float(out.ff),
-            saturated=bool(out.saturated), active=active, reason=reason, skipped_samples=self.skipped,
-        )
+        s = self._status  # one message object, filled anew; also what a re-published sample is answered with
+        s.mode, s.setpoint, s.measurement = str(self.controller.config.mode), float(setpoint), float(y)
+        s.error, s.output, s.output_unsaturated = float(out.error), float(out.u), float(out.u_unsaturated)
+        s.p_term, s.i_term, s.d_term, s.ff_term = float(out.p), float(out.i), float(out.d), float(out.ff)
+        s.saturated, s.active, s.reason, s.skipped_samples = bool(out.saturated), active, reason, self.skipped
         s.header.stamp = state.header.stamp
         self.status_pub.publish(s)
         self._last_status = s
+
+
+NODE_CLASS = ControllerNode  # what a container (trms_bringup.container) instantiates
 
 
 def main(args: list[str] | None = None) -> int:

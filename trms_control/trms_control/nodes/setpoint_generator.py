@@ -11,6 +11,7 @@ field and publishes nothing until a valid one is set; at run time it is refused 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import yaml
 from rcl_interfaces.msg import SetParametersResult
@@ -29,8 +30,8 @@ AXES = {"pitch": AxisSetpoint.AXIS_PITCH, "yaw": AxisSetpoint.AXIS_YAW}
 class SetpointGenerator(Node):
     """Publishes profile values for each plant sample."""
 
-    def __init__(self) -> None:
-        super().__init__("trms_setpoint_generator")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_setpoint_generator", **node_options)  # options: e.g. cli_args in a container
         profile_file = declare(self, "profile_file", "", "YAML file of profiles per axis (or main/tail in open_loop mode)")
         profiles_yaml = declare(self, "profiles_yaml", "", "The profiles as inline YAML (when profile_file is empty)")
         self.mode = declare(self, "mode", "setpoint", "setpoint (AxisSetpoint per axis) or open_loop (RotorVoltage)", read_only=True)
@@ -46,6 +47,7 @@ class SetpointGenerator(Node):
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.cmd_pub = self.create_publisher(RotorVoltage, "trms/rotor_voltage", publisher_qos()) if self.mode == "open_loop" else None
         self.sp_pubs = {a: self.create_publisher(AxisSetpoint, f"trms/setpoint/{a}", publisher_qos()) for a in AXES}
+        self._sp_msgs = {a: AxisSetpoint(axis=code) for a, code in AXES.items()}
         self.create_subscription(PlantState, state_topic, self._on_state, qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -94,9 +96,13 @@ class SetpointGenerator(Node):
             self.cmd_pub.publish(cmd)
             return
         for axis, profile in self.profiles.items():
-            sp = AxisSetpoint(axis=AXES[axis], value=float(profile.value(t)))
+            sp = self._sp_msgs[axis]  # one message object per axis, filled anew (publish serialises it at once)
+            sp.value = float(profile.value(t))
             sp.header.stamp = msg.header.stamp
             self.sp_pubs[axis].publish(sp)
+
+
+NODE_CLASS = SetpointGenerator  # what a container (trms_bringup.container) instantiates
 
 
 def main(args: list[str] | None = None) -> int:

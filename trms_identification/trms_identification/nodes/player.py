@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -30,8 +31,8 @@ TICK_S = 0.002
 class Player(Node):
     """Publishes a bag's messages with their recorded timing (scaled by ``rate``)."""
 
-    def __init__(self) -> None:
-        super().__init__("trms_player")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_player", **node_options)  # options: e.g. cli_args in a container
         bag = declare(self, "bag_path", "", "Bag folder to replay", read_only=True)
         self.rate = declare(self, "rate", 1.0, "Replay speed relative to the recording; 0: as fast as possible", float_range=(0.0, 1000.0))
         topics = declare(self, "topics", [""], "Topics to replay (empty: all)", read_only=True)
@@ -106,6 +107,9 @@ class Player(Node):
                     pub.wait_for_all_acked(Duration(seconds=5.0))
                 self.get_logger().info(f"replay done: {self.published} messages")
                 self.finished.set_result(0)
+
+
+NODE_CLASS = Player  # what a container (trms_bringup.container) instantiates
 
 
 def main(args: list[str] | None = None) -> int:

@@ -46,8 +46,8 @@ def _ros_type(msgtype: str):
 class Recorder(Node):
     """Records the experiment's topics to a bag; see the module docstring."""
 
-    def __init__(self) -> None:
-        super().__init__("trms_recorder")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_recorder", **node_options)  # options: e.g. cli_args in a container
         self.bag_path = declare(self, "bag_path", "", "Bag folder to write (must not exist); empty: bags/trms_<date>_<time>")
         self.storage = declare(self, "storage", "mcap", "Storage of the bag: mcap or sqlite3")
         topics = declare(self, "topics", list(DEFAULT_TOPICS), "Topics to record (absolute names)", read_only=True)
@@ -207,6 +207,9 @@ class Recorder(Node):
         if self.rec is not None:
             self.stop()
         super().destroy_node()
+
+
+NODE_CLASS = Recorder  # what a container (trms_bringup.container) instantiates
 
 
 def main(args: list[str] | None = None) -> int:

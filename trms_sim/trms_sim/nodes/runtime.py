@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -13,7 +14,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["declare", "publisher_qos", "stamp_from_seconds", "seconds_from_stamp", "run_node"]
+from trms_sim.nodes.executor import LeanExecutor
+
+__all__ = ["declare", "publisher_qos", "stamp_from_seconds", "seconds_from_stamp", "run_node", "ignore_interrupts"]
 
 PUBLISHER_DEPTH = 1000
 
@@ -61,22 +64,30 @@ def stamp_key(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+def ignore_interrupts() -> None:
+    """From here on SIGINT does nothing: a shutdown in progress (destroying nodes, closing a bag) is
+    not cut short by the KeyboardInterrupt that Python raises after rclpy's own handler has run."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Initialise rclpy, spin the node until shutdown, clean up; exit status 1 on an error.
 
     A node with a ``finished`` future (an experiment) is spun until that future completes; its
-    result, when an int, is the exit status.
+    result, when an int, is the exit status. The executor is :class:`~trms_sim.nodes.executor.LeanExecutor`.
     """
     rclpy.init(args=args)
     node = None
     status = 0
+    executor = LeanExecutor()
     try:
         node = factory()
+        executor.add_node(node)
         finished = getattr(node, "finished", None)
         if finished is None:
-            rclpy.spin(node)
+            executor.spin()
         else:
-            rclpy.spin_until_future_complete(node, finished)
+            executor.spin_until_future_complete(finished)
             result = finished.result()
             status = result if isinstance(result, int) else 0
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -88,6 +99,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         status = 1
     finally:
+        ignore_interrupts()
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

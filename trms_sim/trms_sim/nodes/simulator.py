@@ -6,6 +6,9 @@ Subscribes to ``trms/rotor_voltage`` (trms_interfaces/RotorVoltage), publishes `
 Clock modes (parameter ``clock_mode``):
 
 - ``real_time``: a wall-clock timer advances the plant every period; stamps are the node's clock.
+  The node times its loop (:class:`trms_sim.timing.LoopTiming`): from publishing a state to the
+  arrival of the commands stamped like it on every channel of ``lockstep_channels``, and the
+  periods its timer missed; logged every ``timing_report_s`` and at the end.
 - ``simulated``: the node publishes ``/clock`` and runs in lock-step: the state at plant time t_k
   is published stamped t_k, and the plant advances to t_{k+1} only when a command stamped t_k
   has arrived on every channel of ``lockstep_channels`` (or after ``lockstep_timeout_s`` of wall
@@ -17,6 +20,7 @@ Clock modes (parameter ``clock_mode``):
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -30,6 +34,7 @@ from trms_sim.errors import TrmsSimError
 from trms_sim.nodes.runtime import declare, publisher_qos, run_node, seconds_from_stamp, stamp_from_seconds, stamp_key
 from trms_sim.params import load_config
 from trms_sim.plant import CHANNELS, CommandGate, PlantSimulator, Reading
+from trms_sim.timing import LoopTiming
 
 QOS_DEPTH = 50
 CLOCK_MODES = ("real_time", "simulated")
@@ -39,8 +44,8 @@ STARTUP_REPUBLISH_S = 0.2  # wall-clock period of re-publishing the initial stat
 class SimulatorNode(Node):
     """ROS shell around :class:`trms_sim.plant.PlantSimulator`."""
 
-    def __init__(self) -> None:
-        super().__init__("trms_simulator")
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_simulator", **node_options)  # options: e.g. cli_args in a container
         model_file = declare(
             self, "model_file", "",
             "Model parameter file (YAML); empty = Feedback 33-220 defaults. A change reloads the model and resets the run",
@@ -62,7 +67,8 @@ class SimulatorNode(Node):
         )
         channels = declare(
             self, "lockstep_channels", ["main", "tail"],
-            "Channels whose command must arrive before a lock-step period advances (empty: free run)",
+            "Channels whose command must arrive before a lock-step period advances (empty: free run); "
+            "in real time, the channels the state->command latency waits for",
             read_only=True,
         )
         self.lockstep_timeout_s = declare(
@@ -125,6 +131,11 @@ class SimulatorNode(Node):
             "Hold the plant at its current time (simulated time: the state is published again every 0.2 s) until "
             "set false; lets a script connect every node, e.g. a recorder, before the run starts",
         )
+        timing_report_s = declare(
+            self, "timing_report_s", 10.0,
+            "Real time: log the state->command latency and missed periods every this many s of wall time (0: only at the end)",
+            read_only=True, float_range=(0.0, 3600.0),
+        )
         if self.clock_mode not in CLOCK_MODES:
             raise ValueError(f"parameter clock_mode: {self.clock_mode!r} is not one of {CLOCK_MODES}")
         unknown = [c for c in channels if c not in CHANNELS]
@@ -151,6 +162,9 @@ class SimulatorNode(Node):
 
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.state_pub = self.create_publisher(PlantState, state_topic, publisher_qos())
+        self._state_msg = PlantState()
+        self._state_msg.header.frame_id = "trms"
+        self._clock_msg = Clock()
         self.create_subscription(RotorVoltage, command_topic, self._on_command, qos)
         self.create_service(ResetSim, "~/reset", self._on_reset)
         if self.clock_mode == "simulated":
@@ -158,6 +172,9 @@ class SimulatorNode(Node):
             self.create_timer(min(STARTUP_REPUBLISH_S, self.lockstep_timeout_s / 4), self._on_lockstep_watchdog)
         else:
             self.create_timer(1.0 / rate_hz, self._on_tick)
+            if timing_report_s > 0:
+                self.create_timer(timing_report_s, lambda: self.get_logger().info(f"real time: {self.timing.summary().line()}"))
+        self.timing = LoopTiming(1.0 / rate_hz, self.lockstep_channels)  # real time: state -> command latency
         self._restart()
 
     def _build_plant(self, model_file: str) -> PlantSimulator:
@@ -200,7 +217,9 @@ class SimulatorNode(Node):
         for p in params:
             if p.name == "paused":
                 self.paused = p.value
-                if not self.paused:
+                if self.paused:
+                    self.timing.hold()
+                else:
                     self._waiting_since = time.monotonic()  # a paused wait is no lock-step timeout
             if p.name == "lockstep_timeout_s":
                 self.lockstep_timeout_s = p.value
@@ -219,6 +238,11 @@ class SimulatorNode(Node):
         if not self._active():
             return
         simulated = self.clock_mode == "simulated"
+        if not simulated:
+            key, now = stamp_key(msg.header.stamp), time.perf_counter()
+            for ch, bit in ((0, RotorVoltage.CHANNEL_MAIN), (1, RotorVoltage.CHANNEL_TAIL)):
+                if msg.channels & bit:
+                    self.timing.answered(key, ch, now)
         t = seconds_from_stamp(msg.header.stamp) if simulated else self._now_s()
         current = simulated and stamp_key(msg.header.stamp) == self._stamp_key
         for ch, bit, value in ((0, RotorVoltage.CHANNEL_MAIN, msg.u_main), (1, RotorVoltage.CHANNEL_TAIL, msg.u_tail)):
@@ -259,6 +283,7 @@ class SimulatorNode(Node):
 
     def _on_tick(self) -> None:
         if self._active() and not self.paused:
+            self.timing.tick(time.perf_counter())
             self._advance()
 
     def _reset_lockstep(self) -> None:
@@ -297,13 +322,13 @@ class SimulatorNode(Node):
             self._advance()
 
     def _publish(self, r: Reading, *, fresh: bool = True) -> None:
-        msg = PlantState()
+        msg = self._state_msg  # one message object, filled anew (publish serialises it at once)
         if self.clock_mode == "simulated":
             msg.header.stamp = stamp_from_seconds(r.t)
-            self.clock_pub.publish(Clock(clock=msg.header.stamp))
+            self._clock_msg.clock = msg.header.stamp
+            self.clock_pub.publish(self._clock_msg)
         else:
             msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = "trms"
         msg.pitch, msg.pitch_rate, msg.yaw, msg.yaw_rate = r.pitch, r.pitch_rate, r.yaw, r.yaw_rate
         msg.has_rotor_states = True
         msg.tau_main, msg.tau_tail, msg.x_cross = r.state[4], r.state[5], r.state[6]
@@ -313,7 +338,15 @@ class SimulatorNode(Node):
         msg.clipped_commands = self.gate.clipped
         if fresh:
             self._flags = 0
+            if self.clock_mode == "real_time":
+                self.timing.sent(stamp_key(msg.header.stamp), time.perf_counter())
         self.state_pub.publish(msg)
+
+    def destroy_node(self) -> None:
+        """Log the real-time loop's timing over the whole run, then destroy the node."""
+        if self.clock_mode == "real_time" and self.timing.periods:
+            self.get_logger().info(f"real time over the run: {self.timing.summary().line()}")
+        super().destroy_node()
 
     # --- reset ----------------------------------------------------------------------------------
     def _on_reset(self, request: ResetSim.Request, response: ResetSim.Response) -> ResetSim.Response:
@@ -329,6 +362,9 @@ class SimulatorNode(Node):
         self._restart()
         response.success, response.message = True, f"reset to t = 0 s, state {list(self.plant.state)}"
         return response
+
+
+NODE_CLASS = SimulatorNode  # what a container (trms_bringup.container) instantiates
 
 
 def main(args: list[str] | None = None) -> int:
