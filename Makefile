@@ -21,6 +21,7 @@ bench: setup
 	@$(PY) benchmarks/bench_simulation.py
 	@$(PY) benchmarks/bench_controller.py
 	@$(PY) benchmarks/bench_identification.py
+	@$(PY) benchmarks/bench_executor.py
 	@$(PY) benchmarks/bench_closed_loop.py
 	@$(PY) benchmarks/bench_bag.py
 	@$(PY) benchmarks/bench_diagnose.py

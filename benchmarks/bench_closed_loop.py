@@ -9,7 +9,8 @@ of ``run_closed_loop``) with the baseline a user would otherwise run: one proces
 2. Real time at 100 Hz for ``--seconds``: the simulator times its own loop (``trms_sim.timing``):
    from publishing each state to the arrival of both controllers' commands stamped like it, and the
    periods its timer missed (gaps over 1.5 periods); required: p99 under 2 ms, no missed period.
-   Beside it, the machine's floor: how late a bare busy-waiting Python loop meets 10 ms deadlines.
+   Beside it, in the same run, the machine's floor: how late a bare busy-waiting Python loop meets
+   its 10 ms deadlines, counted the same way.
 
     .venv/bin/python benchmarks/bench_closed_loop.py [--seconds 60]
 """
@@ -23,15 +24,15 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 from trms_bringup.closed_loop import CONTROLLER, LOOP, NODE_NAMES, SETPOINTS, SIMULATOR, run_closed_loop
 from trms_bringup.demo import CLOSED_LOOP_CONFIG
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
+from trms_sim.timing import LoopTiming
 
 SUMMARY = re.compile(r"real time over the run: (\d+) periods, state->command latency p50 (\S+) ms, p99 (\S+) ms, "
-                     r"max (\S+) ms \((\d+) answered, (\d+) not\), (\d+) missed periods")
+                     r"max (\S+) ms \((\d+) answered, (\d+) not; (\d+) over 2 ms\), (\d+) missed periods")
 
 
 def lockstep(config: dict, out: Path) -> dict:
@@ -68,8 +69,8 @@ def real_time_run(config: dict, out: Path, seconds: float, composed: bool) -> di
     match = SUMMARY.search(graph.log_text(label))
     if match is None:
         raise RuntimeError(f"no timing summary in the simulator's log {graph.run_dir / (label + '.log')}")
-    periods, p50, p99, mx, answered, unanswered, missed = match.groups()
-    return {"periods": int(periods), "answered": int(answered), "unanswered": int(unanswered),
+    periods, p50, p99, mx, answered, unanswered, over, missed = match.groups()
+    return {"periods": int(periods), "answered": int(answered), "unanswered": int(unanswered), "over_2ms": int(over),
             "latency_ms_p50": float(p50), "latency_ms_p99": float(p99), "latency_ms_max": float(mx), "missed_periods": int(missed)}
 
 
@@ -77,24 +78,26 @@ def machine_floor(seconds: float, period_s: float = 0.01) -> dict:
     """What the machine allows any program: a Python loop that busy-waits for each 10 ms deadline.
 
     Its lateness is the scheduler's (a virtual machine's host taking the CPU away); no node can do
-    better than this loop, which does nothing else.
+    better than this loop, which does nothing else. Counted like the simulator's loop
+    (:class:`trms_sim.timing.LoopTiming`): lateness as the latency, gaps over 1.5 periods as missed.
     """
-    n = int(seconds / period_s)
-    late = np.empty(n)
+    timing = LoopTiming(period_s, {0})
     t0 = time.perf_counter()
-    for k in range(n):
+    for k in range(int(seconds / period_s)):
         target = t0 + (k + 1) * period_s
         while (now := time.perf_counter()) < target:
             pass
-        late[k] = now - target
-    late *= 1e3
-    return {"seconds": seconds, "lateness_ms_p50": round(float(np.median(late)), 3),
-            "lateness_ms_p99": round(float(np.percentile(late, 99)), 3), "lateness_ms_max": round(float(late.max()), 3),
-            "deadlines_late_over_2ms": int(np.sum(late > 2.0)), "deadlines": n}
+        timing.tick(now)
+        timing.sent(k, target)
+        timing.answered(k, 0, now)
+    s = timing.summary()
+    return {"seconds": seconds, "periods": s.periods, "lateness_ms_p50": round(s.latency_ms_p50, 3),
+            "lateness_ms_p99": round(s.latency_ms_p99, 3), "lateness_ms_max": round(s.latency_ms_max, 3),
+            "over_2ms": s.over_deadline, "missed_periods": s.missed_periods}
 
 
 def real_time(config: dict, out: Path, seconds: float) -> dict:
-    floor = machine_floor(min(seconds, 20.0))
+    floor = machine_floor(seconds)
     composed = real_time_run(config, out / "rt_composed", seconds, True)
     processes = real_time_run(config, out / "rt_processes", seconds, False)
     return {"figure": "real_time_latency_100Hz", "seconds": seconds, "composed": composed, "processes": processes,

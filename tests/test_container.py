@@ -49,3 +49,23 @@ def test_a_bad_composition_file_is_named(tmp_path):
     bad.write_text("nodes:\n  - params_file: x.yaml\n")
     result = subprocess.run([sys.executable, "-m", "trms_bringup.container", str(bad)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and f"{bad}: nodes[0] needs a 'module'" in result.stderr
+
+
+def test_the_simulator_times_a_real_time_loop_and_reports_it_at_the_end(graph):
+    import re
+    import time
+
+    graph.start_composed("loop", [
+        NodeSpec(CONTROLLER, "pitch", {"axis": "pitch", "kp": 3.0}, "trms_pitch_controller"),
+        NodeSpec(CONTROLLER, "yaw", {"axis": "yaw", "kp": 1.5}, "trms_yaw_controller"),
+        NodeSpec(SIMULATOR, "simulator", {"clock_mode": "real_time", "rate_hz": 100.0, "timing_report_s": 1.0}),
+    ])
+    graph.wait_for_log("loop", "real time: ", 60)  # the periodic report
+    time.sleep(1.0)
+    graph.stop()
+    m = re.search(r"real time over the run: (\d+) periods, state->command latency p50 (\S+) ms, .*\((\d+) answered",
+                  graph.log_text("loop"))
+    assert m is not None, graph.log_text("loop")[-2000:]
+    periods, p50, answered = int(m.group(1)), float(m.group(2)), int(m.group(3))
+    assert periods >= 150 and answered >= 0.9 * periods  # both controllers answered (nearly) every state
+    assert 0.0 < p50 < 10.0  # ms: a pairing of the wrong stamps would give 10 ms or more

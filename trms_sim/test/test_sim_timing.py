@@ -20,6 +20,17 @@ def test_latency_waits_for_every_channel_and_ignores_unknown_stamps():
     s = timing.summary()
     assert (s.periods, s.answered, s.unanswered, s.missed_periods) == (1, 1, 0, 0)
     assert s.latency_ms_p50 == pytest.approx(0.7) and s.latency_ms_max == pytest.approx(0.7)
+    assert s.over_deadline == 0
+
+
+def test_periods_over_the_deadline_are_counted_and_named_in_the_line():
+    timing = LoopTiming(0.01, {0}, deadline_s=0.002)
+    for k, latency in enumerate((0.001, 0.0021, 0.0019, 0.030)):
+        timing.sent(k, 0.0)
+        timing.answered(k, 0, latency)
+    s = timing.summary()
+    assert s.over_deadline == 2
+    assert "(4 answered, 0 not; 2 over 2 ms)" in s.line()
 
 
 def test_an_answer_to_a_newer_state_closes_the_older_ones_as_unanswered():

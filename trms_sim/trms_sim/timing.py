@@ -30,21 +30,28 @@ class TimingSummary:
     latency_ms_p50: float
     latency_ms_p99: float
     latency_ms_max: float
+    over_deadline: int = 0
+    deadline_ms: float = 2.0
 
     def line(self) -> str:
         """One log line."""
         return (f"{self.periods} periods, state->command latency p50 {self.latency_ms_p50:.3f} ms, "
                 f"p99 {self.latency_ms_p99:.3f} ms, max {self.latency_ms_max:.3f} ms "
-                f"({self.answered} answered, {self.unanswered} not), {self.missed_periods} missed periods")
+                f"({self.answered} answered, {self.unanswered} not; {self.over_deadline} over {self.deadline_ms:g} ms), "
+                f"{self.missed_periods} missed periods")
 
 
 class LoopTiming:
-    """Collects state -> command latencies (s) and missed periods of a loop with period ``period_s``."""
+    """Collects state -> command latencies (s) and missed periods of a loop with period ``period_s``.
 
-    def __init__(self, period_s: float, channels: set[int], history: int = 1_000_000) -> None:
+    ``deadline_s``: the latency a real-time loop must keep; the summary counts the periods over it.
+    """
+
+    def __init__(self, period_s: float, channels: set[int], history: int = 1_000_000, deadline_s: float = 0.002) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s must be positive, got {period_s!r}")
         self.period_s = float(period_s)
+        self.deadline_s = float(deadline_s)
         self.channels = frozenset(channels)
         self.latencies: deque[float] = deque(maxlen=history)
         self.periods = 0
@@ -95,4 +102,5 @@ class LoopTiming:
         lat = np.fromiter(self.latencies, dtype=float) * 1e3
         pct = np.percentile(lat, [50, 99]) if lat.size else [np.nan, np.nan]
         return TimingSummary(self.periods, int(lat.size), self.unanswered, self.missed,
-                             float(pct[0]), float(pct[1]), float(lat.max()) if lat.size else float("nan"))
+                             float(pct[0]), float(pct[1]), float(lat.max()) if lat.size else float("nan"),
+                             int(np.sum(lat > self.deadline_s * 1e3)), self.deadline_s * 1e3)
