@@ -32,7 +32,7 @@ def test_static_characteristic_of_the_main_rotor_follows_the_model_equilibrium(t
 
 def test_step_experiment_of_the_tail_rotor_identifies_and_the_nonlinear_model_matches(tmp_path, domain_id):
     sched = schedule("step_tail", settle_s=5.0, length_s=30.0)
-    bag = run_experiment(sched, tmp_path / "step_tail", domain_id=domain_id, timeout_s=300)
+    bag = run_experiment(sched, tmp_path / "step_tail", domain_id=domain_id, timeout_s=300, composed=False)  # a process a node
     rep = run_report(bag, tmp_path / "report", axes=("yaw",))
     yaw = rep["axes"]["yaw"]
     assert "pitch locked" in rep["nonlinear_model"]

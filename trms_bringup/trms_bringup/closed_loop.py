@@ -275,13 +275,6 @@ def wait_for_subscribers(graph: Graph, node: Any, executor: Any, topics: tuple[s
     _spin_until(subscribed, graph, executor, deadline, "the recorder did not subscribe")
 
 
-def start_recorder(graph: Graph, node: Any, executor: Any, bag: Path, *, storage: str, stop_at_s: float, metadata: dict,
-                   deadline: float, wait_for: tuple[str, ...] = ("/trms/state", "/clock", "/trms/rotor_voltage")) -> None:
-    """Start the recorder node as a process (label ``recorder``) and spin ``node`` until it subscribes to ``wait_for``."""
-    graph.start(recorder_spec(bag, storage=storage, stop_at_s=stop_at_s, metadata=metadata))
-    wait_for_subscribers(graph, node, executor, wait_for, deadline)
-
-
 def plot_closed_loop(rec: Recording, path: Path) -> Path:
     """PNG: set-points and outputs of both axes, and the rotor voltages."""
     import matplotlib

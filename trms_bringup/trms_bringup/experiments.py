@@ -2,7 +2,8 @@
 
 ``trms-experiment NAME [--dwell 30] [--out DIR]`` runs one experiment on the simulator (lock-step,
 simulated time, sensor noise and quantisation) with the open-loop node applying the voltage
-schedule and the recorder node writing ``DIR/NAME`` (MCAP). The schedules are the thesis's, in the
+schedule and the recorder node writing ``DIR/NAME`` (MCAP), the three composed in one process
+(``--processes``: a process each). The schedules are the thesis's, in the
 model's convention (0 V = rotor at rest; the card's 0-5 V is u + 2.5):
 
 - ``static_main`` / ``static_tail``: the staircase -2.5 -> 2.5 -> -2.5 V in 0.5 V steps (card 0 -> 5 -> 0 V;
@@ -32,13 +33,23 @@ from typing import Any
 import numpy as np
 import yaml
 
-from trms_bringup.closed_loop import SIMULATOR, release_when_recorded, start_recorder, wait_for_recorder
+from trms_bringup.closed_loop import (
+    COMPOSED_GRACE_S,
+    RELEASE_GRACE_S,
+    SIMULATOR,
+    recorder_spec,
+    release_when_recorded,
+    wait_for_recorder,
+    wait_for_subscribers,
+)
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 from trms_control.profiles import profile_from_mapping, static_characteristic_staircase
+from trms_sim.nodes.executor import LeanExecutor
 
 __all__ = ["EXPERIMENTS", "Schedule", "schedule", "run_experiment", "static_characteristic", "plot_static_characteristic", "main"]
 
 OPEN_LOOP = "trms_bringup.nodes.open_loop"
+RECORDER_WAIT = ("/trms/state", "/clock", "/trms/rotor_voltage")  # the recorder subscribes to these before the run
 EXPERIMENTS = ("static_main", "static_tail", "step_main", "step_tail", "prbs_main", "prbs_tail")
 STEP_LEVELS_V = {"main": (0.5, 1.5), "tail": (0.5, 1.0)}
 SIM_DEFAULTS = {"clock_mode": "simulated", "rate_hz": 100.0, "substeps": 2, "pitch_noise_std_rad": 0.0005,
@@ -99,10 +110,13 @@ def schedule(name: str, *, dwell_s: float = 30.0, settle_s: float = 20.0, length
 
 
 def run_experiment(sched: Schedule, bag: Path, *, storage: str = "mcap", simulator: dict[str, Any] | None = None,
-                   domain_id: int | None = None, timeout_s: float = 3600.0) -> Path:
-    """Run ``sched`` on the simulator and record it to the new bag folder ``bag``; returns the bag."""
+                   domain_id: int | None = None, timeout_s: float = 3600.0, composed: bool = True) -> Path:
+    """Run ``sched`` on the simulator and record it to the new bag folder ``bag``; returns the bag.
+
+    ``composed`` (default): the simulator, the open-loop node and the recorder in one container
+    process (:mod:`trms_bringup.container`); else a process each.
+    """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     env = isolated_env(domain_id)
     sim = dict(SIM_DEFAULTS, lock_pitch=sched.lock_pitch, lock_yaw=sched.lock_yaw, **(simulator or {}))
@@ -111,23 +125,35 @@ def run_experiment(sched: Schedule, bag: Path, *, storage: str = "mcap", simulat
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("trms_experiment_runner", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = LeanExecutor(context=ctx)
     executor.add_node(node)
-    node.create_subscription(_plant_state_type(), "/trms/state", lambda _m: None, 10)  # counts as the 2nd /trms/state subscriber
+    # counts as the 2nd /trms/state subscriber while the recorder is awaited; dropped when the run starts
+    follower = node.create_subscription(_plant_state_type(), "/trms/state", lambda _m: None, 10)
     graph = Graph(bag.parent / f"{bag.name}-logs", env)
+    label = "experiment" if composed else "recorder"
     try:
         meta = {"rig": "trms_sim", "profile": yaml.safe_dump({"experiment": sched.name, "description": sched.description,
                                                               "times_s": sched.times_s, "u_main_v": sched.u_main_v,
                                                               "u_tail_v": sched.u_tail_v}, sort_keys=False),
                 "model_file": str(sim.get("model_file", "") or "feedback_33_220 (default)"),
                 "metadata_yaml": yaml.safe_dump({"simulator": sim, "lock_pitch": sched.lock_pitch, "lock_yaw": sched.lock_yaw})}
-        start_recorder(graph, node, executor, bag, storage=storage, stop_at_s=sched.duration_s, metadata=meta, deadline=deadline)
-        graph.start(NodeSpec(SIMULATOR, "simulator", dict(sim, paused=True)))
-        graph.start(NodeSpec(OPEN_LOOP, "open_loop", {"times_s": sched.times_s, "u_main_v": sched.u_main_v,
-                                                       "u_tail_v": sched.u_tail_v, "duration_s": sched.duration_s}))
+        recorder = recorder_spec(bag, storage=storage, stop_at_s=sched.duration_s, metadata=meta)
+        nodes = [NodeSpec(SIMULATOR, "simulator", dict(sim, paused=True)),
+                 NodeSpec(OPEN_LOOP, "open_loop", {"times_s": sched.times_s, "u_main_v": sched.u_main_v,
+                                                   "u_tail_v": sched.u_tail_v, "duration_s": sched.duration_s})]
+        if composed:
+            graph.start_composed(label, [recorder, *nodes])
+            wait_for_subscribers(graph, node, executor, RECORDER_WAIT, deadline)
+        else:
+            graph.start(recorder)
+            wait_for_subscribers(graph, node, executor, RECORDER_WAIT, deadline)
+            for spec in nodes:
+                graph.start(spec)
         # the simulator stays at t = 0 until the recorder has every topic
-        release_when_recorded(graph, node, executor, {"/trms/state": 1, "/clock": 1, "/trms/rotor_voltage": 1}, deadline)
-        wait_for_recorder(graph, executor, deadline, f"experiment {sched.name}")
+        release_when_recorded(graph, node, executor, {"/trms/state": 1, "/clock": 1, "/trms/rotor_voltage": 1}, deadline,
+                              label=label, grace_s=COMPOSED_GRACE_S if composed else RELEASE_GRACE_S)
+        node.destroy_subscription(follower)  # each state it heard would cost the graph a delivery to this process
+        wait_for_recorder(graph, executor, deadline, f"experiment {sched.name}", label=label)
     finally:
         graph.stop()
         executor.shutdown()
@@ -202,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     ap.add_argument("--model-file", default="", help="parameter file of the simulated plant (default: the Feedback set)")
     ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--processes", action="store_true", help="one process per node instead of one container process")
     args = ap.parse_args(argv)
     try:
         lo, hi = (float(v) for v in args.levels.split(","))
@@ -214,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(bag)
     started = time.monotonic()
     sim = {"model_file": args.model_file} if args.model_file else {}
-    run_experiment(sched, bag, storage=args.storage, simulator=sim, domain_id=args.domain_id)
+    run_experiment(sched, bag, storage=args.storage, simulator=sim, domain_id=args.domain_id, composed=not args.processes)
     from trms_bringup.demo import describe_bag
 
     print(f"{sched.description}: {sched.duration_s:g} s of plant time in {time.monotonic() - started:.1f} s")

@@ -11,9 +11,11 @@ from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
+
+from trms_sim.nodes.executor import LeanExecutor
 
 __all__ = ["set_parameters", "get_parameters", "call_service"]
 
@@ -25,7 +27,7 @@ def call_service(node: Node, srv_type: Any, name: str, request: Any, timeout_s: 
     ``executor`` is the one spinning ``node`` (a temporary one on the node's context if None).
     """
     if executor is None:
-        executor = SingleThreadedExecutor(context=node.context)
+        executor = LeanExecutor(context=node.context)
         executor.add_node(node)
     client = node.create_client(srv_type, name)
     try:

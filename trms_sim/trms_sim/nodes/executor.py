@@ -1,13 +1,15 @@
 """A lean single-threaded executor for the TRMS nodes: the same callbacks as rclpy's, less Python per message.
 
-rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` gathers every entity of every node, builds a
-new wait set and wraps each ready callback in a coroutine task, on every wake-up. A TRMS node has a
-few subscriptions and a timer but, through its parameter services and QoS event handlers, some
-twenty entities, so that bookkeeping dominates a lock-step period. :class:`LeanExecutor` keeps the
-entity lists until a node adds or removes one (the executor's guard condition says so), reuses the
-wait set, and calls subscription, timer, service and guard-condition callbacks directly. Clients,
-other waitables (QoS events, actions) and coroutine callbacks go through rclpy's own task machinery,
-so everything a node can create still works.
+rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` gathers every entity of every node, enters
+each handle, builds a new wait set and wraps each ready callback in a coroutine task, on every
+wake-up. A TRMS node has a few subscriptions and a timer but, through its parameter services and QoS
+event handlers, some twenty entities, so that bookkeeping dominates a lock-step period.
+:class:`LeanExecutor` lists the entities (and holds their handles, so none is destroyed under a
+wait) until a node creates or destroys one (rclpy then wakes the executor), refills one wait set,
+and calls subscription, timer and service callbacks directly, in the calling thread. Services and
+QoS events are waited on every :data:`SLOW_PERIOD_S` of wall time rather than on every wake-up: a
+parameter request waits at most that long. Clients, waitables (QoS events, actions) and ``async``
+callbacks go through rclpy's own task machinery, so everything a node can create still works.
 """
 
 from __future__ import annotations

@@ -156,6 +156,7 @@ class SimulatorNode(Node):
             self.get_logger().error(f"no model loaded: {exc}; set a valid model_file to start")
         self.gate = CommandGate(command_timeout_s)
         self.lockstep_timeouts = 0
+        self.timing = LoopTiming(1.0 / rate_hz, self.lockstep_channels)  # real time: state -> command latency
         self._flags = 0
         self._started = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -174,7 +175,6 @@ class SimulatorNode(Node):
             self.create_timer(1.0 / rate_hz, self._on_tick)
             if timing_report_s > 0:
                 self.create_timer(timing_report_s, lambda: self.get_logger().info(f"real time: {self.timing.summary().line()}"))
-        self.timing = LoopTiming(1.0 / rate_hz, self.lockstep_channels)  # real time: state -> command latency
         self._restart()
 
     def _build_plant(self, model_file: str) -> PlantSimulator:
