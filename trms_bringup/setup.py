@@ -26,6 +26,7 @@ setup(
             "open_loop_experiment = trms_bringup.nodes.open_loop:main",
             "trms-demo = trms_bringup.demo:main",
             "trms-experiment = trms_bringup.experiments:main",
+            "trms-tune = trms_bringup.tune:main",
         ],
     },
 )
