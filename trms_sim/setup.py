@@ -24,6 +24,8 @@ setup(
     entry_points={
         "console_scripts": [
             "simulator = trms_sim.nodes.simulator:main",
+            "bridge = trms_sim.nodes.bridge:main",
+            "trms-rig-emulator = trms_sim.emulator:main",
             "trms-open-loop-figures = trms_sim.figures:main",
         ],
     },

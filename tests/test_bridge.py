@@ -1,0 +1,82 @@
+"""The hardware bridge node against the emulated rig gateway over real UDP, with a controller in the loop."""
+
+from __future__ import annotations
+
+import re
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from trms_bringup.closed_loop import CONTROLLER
+from trms_bringup.launch import NodeSpec
+
+pytestmark = pytest.mark.ros
+BRIDGE = "trms_sim.nodes.bridge"
+TUNED_PITCH = {"axis": "pitch", "mode": "fopid", "kp": 9.0, "ki": 2.3, "kd": 8.5, "lambda": 1.0, "mu": 1.2,
+               "initial_setpoint": 0.2, "derivative_on_measurement": True}
+
+
+@pytest.fixture
+def emulator():
+    """The rig's gateway (nominal model, yaw locked) whose rest voltage, 2.6 V, is not the bridge's 2.5 V."""
+    proc = subprocess.Popen([sys.executable, "-m", "trms_sim.emulator", "--port", "0", "--lock-yaw", "--rest-voltage", "2.6"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    line = proc.stdout.readline()
+    m = re.match(r"listening on ([\d.]+):(\d+)", line)
+    assert m, line
+    yield int(m.group(2))
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_controller_holds_the_emulated_rig_through_the_bridge(graph, ros, emulator):
+    from trms_interfaces.msg import PlantState
+
+    bridge_port = free_port()
+    graph.start_composed("rig", [
+        NodeSpec(BRIDGE, "bridge", {"rig_port": emulator, "local_port": bridge_port}),
+        NodeSpec(CONTROLLER, "pitch", TUNED_PITCH, "trms_pitch_controller"),
+    ])
+    states = []
+    ros.node.create_subscription(PlantState, "trms/state", states.append, 1000)
+    ros.spin_until(lambda: len(states) > 10, 60, "states from the bridge")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # garbage on the bridge's port: dropped, counted
+        for _ in range(3):
+            s.sendto(b"\x00" * 32, ("127.0.0.1", bridge_port))
+    ros.spin_for(10.0)
+    graph.stop()
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in states])
+    pitch = np.array([m.pitch for m in states])
+    assert not any(m.has_rotor_states for m in states)
+    assert np.median(np.diff(t)) == pytest.approx(0.01, abs=0.002)  # the gateway's 100 Hz
+    last = pitch[t > t[-1] - 2.0]
+    assert abs(last - 0.2).max() < 0.01  # held at the set-point despite the 0.1 V offset the integral found
+    log = graph.log_text("rig")
+    assert "dropped a datagram from the gateway: measurement: magic" in log
+    stopped = re.search(r"bridge stopped: (\d+) measurements, (\d+) lost, (\d+) bad datagrams", log)
+    assert stopped and int(stopped.group(3)) == 3 and int(stopped.group(1)) > 500
+
+
+def test_without_commands_the_bridge_sends_rest_and_says_when_the_gateway_is_silent(graph, ros):
+    silent = free_port()  # nobody listens there
+    graph.start(NodeSpec(BRIDGE, "bridge", {"rig_port": silent, "measurement_timeout_s": 0.2}))
+    graph.wait_for_log("bridge", "no measurement from the gateway for 0.2 s", 60)
+    assert graph.procs["bridge"].poll() is None  # and it keeps running
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # a gateway appears on that port
+        s.bind(("127.0.0.1", silent))
+        s.settimeout(5.0)
+        from trms_sim.rig_protocol import decode_command
+
+        cmd = decode_command(s.recv(64))
+    assert (cmd.v_main, cmd.v_tail) == (2.5, 2.5)  # 0 V in the model convention: rotors at rest
+    time.sleep(0.1)

@@ -1,0 +1,122 @@
+"""A rig gateway in software: the nominal model behind the bridge's UDP protocol, in real time.
+
+    python -m trms_sim.emulator --port 5600 [--rate 100] [--model-file rig.yaml] [--rest-voltage 2.6]
+
+Every period it applies the latest command (card volts, converted with the rig's *own* rest
+voltage, which need not be the bridge's calibration: an offset to find), advances the model and sends
+a measurement (encoder counts) to whoever sent the last command. Datagrams that are not valid
+commands are dropped and counted (a bad datagram never stops it); with no command for
+``command_timeout_s`` it applies the rest voltage, as the amplifiers' watchdog would. Plain Python
+(sockets and :class:`trms_sim.plant.PlantSimulator`), no ROS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import sys
+import time
+from typing import Any
+
+from trms_sim.params import load_config
+from trms_sim.plant import PlantSimulator
+from trms_sim.rig_protocol import Calibration, Measurement, ProtocolError, decode_command, encode_measurement
+
+__all__ = ["RigEmulator", "main"]
+
+
+class RigEmulator:
+    """The gateway: a UDP socket, the model, the rig's calibration."""
+
+    def __init__(self, port: int = 0, *, host: str = "127.0.0.1", rate_hz: float = 100.0, model_file: str | None = None,
+                 calibration: Calibration | None = None, command_timeout_s: float = 0.5, **plant_options: Any) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, port))
+        self.sock.setblocking(False)
+        self.address = self.sock.getsockname()
+        self.period_s = 1.0 / rate_hz
+        self.calibration = calibration or Calibration()
+        self.command_timeout_s = command_timeout_s
+        self.plant = PlantSimulator(load_config(model_file), dt=self.period_s, **plant_options)
+        self.peer: tuple[str, int] | None = None
+        self.v = (self.calibration.rest_voltage_v, self.calibration.rest_voltage_v)
+        self.last_command_s: float | None = None
+        self.bad = 0
+        self.commands = 0
+        self.seq = 0
+        self._start = time.monotonic()
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(64)
+            except BlockingIOError:
+                return
+            try:
+                cmd = decode_command(data)
+            except ProtocolError:
+                self.bad += 1
+                continue
+            self.peer, self.v, self.last_command_s = addr, (cmd.v_main, cmd.v_tail), time.monotonic()
+            self.commands += 1
+
+    def step(self) -> None:
+        """One period: take the commands that came, advance the model, send the measurement."""
+        self._drain()
+        cal = self.calibration
+        if self.last_command_s is None or time.monotonic() - self.last_command_s > self.command_timeout_s:
+            v = (cal.rest_voltage_v, cal.rest_voltage_v)  # watchdog: rotors at rest
+        else:
+            v = self.v
+        r = self.plant.step(cal.model_volts(v[0]), cal.model_volts(v[1]))
+        p, y = cal.counts(r.pitch, r.yaw)
+        self.seq += 1
+        if self.peer is not None:
+            m = Measurement(self.seq, int((time.monotonic() - self._start) * 1e6), p, y, 0)
+            self.sock.sendto(encode_measurement(m), self.peer)
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Step every period (absolute deadlines, no drift) until ``duration_s`` or KeyboardInterrupt."""
+        start = time.monotonic()
+        k = 0
+        try:
+            while duration_s is None or k * self.period_s < duration_s:
+                k += 1
+                deadline = start + k * self.period_s
+                while (left := deadline - time.monotonic()) > 0:
+                    time.sleep(left)
+                self.step()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.sock.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m trms_sim.emulator``; prints ``listening on HOST:PORT`` when ready."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--port", type=int, default=5600, help="UDP port (0: any free one, printed)")
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--rate", type=float, default=100.0, help="period rate, Hz")
+    ap.add_argument("--model-file", default=None, help="model parameter file (default: the Feedback 33-220 set)")
+    ap.add_argument("--rest-voltage", type=float, default=2.5, help="the rig's own card voltage at rest, V")
+    ap.add_argument("--counts", type=int, default=4096, help="encoder counts per revolution (both axes)")
+    ap.add_argument("--lock-yaw", action="store_true")
+    ap.add_argument("--lock-pitch", action="store_true")
+    ap.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    args = ap.parse_args(argv)
+    try:
+        cal = Calibration(rest_voltage_v=args.rest_voltage, pitch_counts_per_rev=args.counts, yaw_counts_per_rev=args.counts)
+        emu = RigEmulator(args.port, host=args.host, rate_hz=args.rate, model_file=args.model_file, calibration=cal,
+                          lock_yaw=args.lock_yaw, lock_pitch=args.lock_pitch)
+    except (ValueError, OSError) as exc:
+        print(f"emulator: {exc}", file=sys.stderr)
+        return 2
+    print(f"listening on {emu.address[0]}:{emu.address[1]}", flush=True)
+    emu.run(args.duration)
+    print(f"stopped: {emu.commands} commands, {emu.bad} bad datagrams", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,179 @@
+"""Hardware bridge node: the real rig behind the simulator's topics, over the gateway's UDP protocol.
+
+Publishes ``trms/state`` (PlantState, stamped with the node's clock on arrival; ``has_rotor_states``
+false) for every measurement datagram of the rig's gateway (:mod:`trms_sim.rig_protocol`), and sends
+a command datagram for every ``trms/rotor_voltage`` message, so controllers run unchanged against the
+rig or the simulator. Only this node converts: model volts <-> card volts (``rest_voltage_v``),
+encoder counts -> rad (``*_counts_per_rev``, ``*_zero_counts``); rates are differences of successive
+angles over the gateway's clock.
+
+Safety: a non-finite command is rejected (the last good one holds), one outside [-2.5, 2.5] V is
+clipped, and a channel without a command for ``command_timeout_s`` gets 0 V (rotor at rest); the
+command is re-sent every ``keepalive_s`` so the gateway's own watchdog stays quiet while the loop
+runs. A datagram that is not a valid measurement is dropped and counted; a silent gateway is logged.
+"""
+
+from __future__ import annotations
+
+import collections
+import socket
+import threading
+import time
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from trms_interfaces.msg import PlantState, RotorVoltage
+from trms_sim.nodes.runtime import declare, publisher_qos, run_node
+from trms_sim.plant import CHANNELS, CommandGate
+from trms_sim.rig_protocol import Calibration, Command, ProtocolError, decode_measurement, encode_command
+
+QOS_DEPTH = 50
+
+
+class HardwareBridge(Node):
+    """ROS shell around the gateway's datagrams."""
+
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__("trms_bridge", **node_options)  # options: e.g. cli_args in a container
+        host = declare(self, "rig_host", "127.0.0.1", "Address of the rig's gateway", read_only=True)
+        port = declare(self, "rig_port", 5600, "UDP port of the rig's gateway", read_only=True, int_range=(1, 65535))
+        local_port = declare(self, "local_port", 0, "Local UDP port (0: any)", read_only=True, int_range=(0, 65535))
+        self.calibration = Calibration(
+            rest_voltage_v=declare(self, "rest_voltage_v", 2.5, "Card voltage with a rotor at rest, V", read_only=True),
+            pitch_counts_per_rev=declare(self, "pitch_counts_per_rev", 4096, "Pitch encoder counts per revolution", read_only=True),
+            yaw_counts_per_rev=declare(self, "yaw_counts_per_rev", 4096, "Yaw encoder counts per revolution", read_only=True),
+            pitch_zero_counts=declare(self, "pitch_zero_counts", 0, "Pitch counts where the gravity torque is zero", read_only=True),
+            yaw_zero_counts=declare(self, "yaw_zero_counts", 0, "Yaw counts taken as yaw = 0", read_only=True),
+        )  # ValueError names the parameter
+        timeout = declare(self, "command_timeout_s", 0.5, "A channel without a command this long gets 0 V, s",
+                          read_only=True, float_range=(0.001, 60.0))
+        self.keepalive_s = declare(self, "keepalive_s", 0.05, "Re-send the command this often, s", read_only=True,
+                                   float_range=(0.001, 10.0))
+        self.measurement_timeout_s = declare(self, "measurement_timeout_s", 0.5, "Log a silent gateway after this long, s",
+                                             read_only=True, float_range=(0.001, 60.0))
+        self.gate = CommandGate(timeout)
+        self.rig = (host, port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("0.0.0.0", local_port))
+        self.sock.settimeout(0.1)
+        self.state_pub = self.create_publisher(PlantState, "trms/state", publisher_qos())
+        self.create_subscription(RotorVoltage, "trms/rotor_voltage", self._on_command,
+                                 QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE))
+        self._inbox: collections.deque = collections.deque(maxlen=1000)
+        self._wake = self.create_guard_condition(self._on_measurements)
+        self.create_timer(self.keepalive_s, self._on_keepalive)
+        self.bad_datagrams = 0
+        self.lost_measurements = 0
+        self.measurements = 0
+        self._seq = 0  # of the last measurement
+        self._cmd_seq = 0
+        self._flags = 0  # gate flags since the last published state
+        self._sent_u = (0.0, 0.0)
+        self._last: tuple[int, float, float] | None = None  # gateway time (us), pitch, yaw of the previous sample
+        self._last_arrival = time.monotonic()
+        self._silent = False
+        self._msg = PlantState(has_rotor_states=False)
+        self._msg.header.frame_id = "trms"
+        self._running = True
+        self._thread = threading.Thread(target=self._receive, name="trms_bridge_udp", daemon=True)
+        self._thread.start()
+        self._send()  # the gateway learns where to send measurements
+        self.get_logger().info(f"bridging to the rig's gateway at {host}:{port} (local port {self.sock.getsockname()[1]})")
+
+    # --- gateway -> topics ----------------------------------------------------------------------
+    def _receive(self) -> None:
+        while self._running:
+            try:
+                data = self.sock.recv(64)
+            except TimeoutError:
+                continue
+            except OSError:
+                return  # socket closed
+            self._inbox.append(data)
+            self._wake.trigger()
+
+    def _on_measurements(self) -> None:
+        while self._inbox:
+            data = self._inbox.popleft()
+            try:
+                m = decode_measurement(data)
+            except ProtocolError as exc:
+                self.bad_datagrams += 1
+                if self.bad_datagrams == 1 or self.bad_datagrams % 100 == 0:
+                    self.get_logger().warning(f"dropped a datagram from the gateway: {exc} ({self.bad_datagrams} so far)")
+                continue
+            if self.measurements and m.seq != (self._seq + 1) & 0xFFFFFFFF:
+                self.lost_measurements += (m.seq - self._seq - 1) & 0xFFFFFFFF
+            self._seq = m.seq
+            self.measurements += 1
+            self._last_arrival = time.monotonic()
+            if self._silent:
+                self._silent = False
+                self.get_logger().info("the gateway answers again")
+            self._publish(m.time_us, *self.calibration.angles(m.pitch_counts, m.yaw_counts))
+
+    def _publish(self, time_us: int, pitch: float, yaw: float) -> None:
+        msg = self._msg
+        msg.header.stamp = self.get_clock().now().to_msg()
+        if self._last is not None and time_us > self._last[0]:
+            dt = (time_us - self._last[0]) * 1e-6
+            msg.pitch_rate, msg.yaw_rate = (pitch - self._last[1]) / dt, (yaw - self._last[2]) / dt
+        msg.pitch, msg.yaw = pitch, yaw
+        self._last = (time_us, pitch, yaw)
+        msg.u_main, msg.u_tail = self._sent_u
+        msg.flags = self._flags
+        self._flags = 0
+        msg.rejected_commands, msg.clipped_commands = self.gate.rejected, self.gate.clipped
+        self.state_pub.publish(msg)
+
+    # --- topics -> gateway ----------------------------------------------------------------------
+    def _on_command(self, msg: RotorVoltage) -> None:
+        now = time.monotonic()
+        for ch, bit, value in ((0, RotorVoltage.CHANNEL_MAIN, msg.u_main), (1, RotorVoltage.CHANNEL_TAIL, msg.u_tail)):
+            if msg.channels & bit:
+                status = self.gate.submit(ch, value, now)
+                if status.warn:
+                    self.get_logger().warning(f"rejected non-finite {CHANNELS[ch]} voltage {value!r}; holding the last good one")
+        self._send()
+
+    def _send(self) -> None:
+        u1, u2, flags = self.gate.output(time.monotonic())
+        self._flags |= flags
+        self._sent_u = (u1, u2)
+        cal = self.calibration
+        self._cmd_seq += 1
+        try:
+            self.sock.sendto(encode_command(Command(self._cmd_seq, cal.card_volts(u1), cal.card_volts(u2))), self.rig)
+        except OSError as exc:  # e.g. no route: keep running, say so
+            self.get_logger().warning(f"cannot send to the gateway {self.rig[0]}:{self.rig[1]}: {exc}", throttle_duration_sec=5.0)
+
+    def _on_keepalive(self) -> None:
+        self._send()
+        if not self._silent and time.monotonic() - self._last_arrival > self.measurement_timeout_s:
+            self._silent = True
+            self.get_logger().warning(f"no measurement from the gateway for {self.measurement_timeout_s:g} s")
+
+    def destroy_node(self) -> None:
+        """Send 0 V (rotors at rest), stop the receiver, close the socket."""
+        self.gate.reset()
+        self._send()
+        self._running = False
+        self._thread.join(timeout=1.0)
+        self.sock.close()
+        self.get_logger().info(f"bridge stopped: {self.measurements} measurements, {self.lost_measurements} lost, "
+                               f"{self.bad_datagrams} bad datagrams")
+        super().destroy_node()
+
+
+NODE_CLASS = HardwareBridge  # what a container (trms_bringup.container) instantiates
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point: ``bridge --ros-args -p rig_host:=192.168.1.20 -p rig_port:=5600``."""
+    return run_node(HardwareBridge, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
