@@ -6,7 +6,6 @@ import re
 import socket
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -33,20 +32,15 @@ def emulator():
     proc.wait(timeout=10)
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_a_controller_holds_the_emulated_rig_through_the_bridge(graph, ros, emulator):
     from trms_interfaces.msg import PlantState
 
-    bridge_port = free_port()
     graph.start_composed("rig", [
-        NodeSpec(BRIDGE, "bridge", {"rig_port": emulator, "local_port": bridge_port}),
+        NodeSpec(BRIDGE, "bridge", {"rig_port": emulator}),  # local port: any free one, logged
         NodeSpec(CONTROLLER, "pitch", TUNED_PITCH, "trms_pitch_controller"),
     ])
+    graph.wait_for_log("rig", "(local port ", 60)
+    bridge_port = int(re.search(r"\(local port (\d+)\)", graph.log_text("rig")).group(1))
     states = []
     ros.node.create_subscription(PlantState, "trms/state", states.append, 1000)
     ros.spin_until(lambda: len(states) > 10, 60, "states from the bridge")
@@ -67,16 +61,14 @@ def test_a_controller_holds_the_emulated_rig_through_the_bridge(graph, ros, emul
     assert stopped and int(stopped.group(3)) == 3 and int(stopped.group(1)) > 500
 
 
-def test_without_commands_the_bridge_sends_rest_and_says_when_the_gateway_is_silent(graph, ros):
-    silent = free_port()  # nobody listens there
-    graph.start(NodeSpec(BRIDGE, "bridge", {"rig_port": silent, "measurement_timeout_s": 0.2}))
-    graph.wait_for_log("bridge", "no measurement from the gateway for 0.2 s", 60)
-    assert graph.procs["bridge"].poll() is None  # and it keeps running
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # a gateway appears on that port
-        s.bind(("127.0.0.1", silent))
-        s.settimeout(5.0)
-        from trms_sim.rig_protocol import decode_command
+def test_without_commands_the_bridge_sends_rest_and_says_when_the_gateway_is_silent(graph):
+    from trms_sim.rig_protocol import decode_command
 
-        cmd = decode_command(s.recv(64))
-    assert (cmd.v_main, cmd.v_tail) == (2.5, 2.5)  # 0 V in the model convention: rotors at rest
-    time.sleep(0.1)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gateway:  # a gateway that never answers
+        gateway.bind(("127.0.0.1", 0))
+        gateway.settimeout(5.0)
+        graph.start(NodeSpec(BRIDGE, "bridge", {"rig_port": gateway.getsockname()[1], "measurement_timeout_s": 0.2}))
+        graph.wait_for_log("bridge", "no measurement from the gateway for 0.2 s", 60)
+        assert graph.procs["bridge"].poll() is None  # and it keeps running
+        first = decode_command(gateway.recv(64))  # what the bridge sent, queued in the socket
+    assert first.seq == 1 and (first.v_main, first.v_tail) == (2.5, 2.5)  # 0 V in the model convention: rotors at rest

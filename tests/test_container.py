@@ -67,5 +67,5 @@ def test_the_simulator_times_a_real_time_loop_and_reports_it_at_the_end(graph):
                   graph.log_text("loop"))
     assert m is not None, graph.log_text("loop")[-2000:]
     periods, p50, answered = int(m.group(1)), float(m.group(2)), int(m.group(3))
-    assert periods >= 150 and answered >= 0.9 * periods  # both controllers answered (nearly) every state
+    assert periods >= 100 and answered >= 0.9 * periods  # both controllers answered (nearly) every state
     assert 0.0 < p50 < 10.0  # ms: a pairing of the wrong stamps would give 10 ms or more

@@ -1,9 +1,9 @@
 """The closed loop over topics: simulator, one controller per axis, set-point generator.
 
-:func:`run_closed_loop` starts the four nodes (one container process, or a process each) on a DDS domain of their own, records
-the plant state, the set-points and the controllers' status from an in-process rclpy node until
-``duration_s`` of plant time, optionally changes parameters at given plant times through the
-parameter services (as ``ros2 param set`` would), and returns the recording.
+:func:`run_closed_loop` starts the four nodes (composed in one container process, or a process
+each) on a DDS domain of their own, runs them for ``duration_s`` of plant time, optionally changes
+parameters at given plant times through the parameter services (as ``ros2 param set`` would), and
+returns the recording: the recorder node's bag read back, or what an in-process node heard.
 """
 
 from __future__ import annotations
