@@ -66,14 +66,10 @@ class Graph:
     def start(self, spec: NodeSpec) -> subprocess.Popen:
         """Start a node; its output goes to ``<run_dir>/<label>.log``."""
         params = write_params_file(self.run_dir / f"{spec.label}.params.yaml", spec.parameters)
-        log = open(self.run_dir / f"{spec.label}.log", "w")
         cmd = [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params)]
         if spec.node_name:
             cmd += ["-r", f"__node:={spec.node_name}"]
-        proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        self.procs[spec.label] = proc
-        self._logs[spec.label] = log
-        return proc
+        return self._spawn(spec.label, cmd)
 
     def start_composed(self, label: str, specs: list[NodeSpec]) -> subprocess.Popen:
         """Start several nodes in one process (:mod:`trms_bringup.container`); output to ``<run_dir>/<label>.log``.
@@ -86,8 +82,11 @@ class Graph:
             entries.append({"module": spec.module, "params_file": str(params), "node_name": spec.node_name})
         composition = self.run_dir / f"{label}.composition.yaml"
         composition.write_text(yaml.safe_dump({"nodes": entries}, sort_keys=False), encoding="utf-8")
+        return self._spawn(label, [sys.executable, "-m", "trms_bringup.container", str(composition)])
+
+    def _spawn(self, label: str, cmd: list[str]) -> subprocess.Popen:
+        """Run ``cmd`` in a session of its own, output to ``<run_dir>/<label>.log``, known as ``label``."""
         log = open(self.run_dir / f"{label}.log", "w")
-        cmd = [sys.executable, "-m", "trms_bringup.container", str(composition)]
         proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         self.procs[label] = proc
         self._logs[label] = log
