@@ -90,7 +90,7 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
         def cb(m: ControllerStatus) -> None:
             t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
             rows = status[axis]
-            if m.active and (not rows or t > rows[-1][0]):
+            if m.active and (not rows or t > rows[-1][0]) and t <= duration + 1e-9:
                 rows.append((t, m.setpoint, m.measurement, m.output, m.p_term, m.i_term, m.d_term, m.ff_term, float(m.saturated)))
         return cb
 
