@@ -10,6 +10,17 @@ from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
 from trms_sim import Effect, default_params, equilibrium_pitch_locked_yaw, make_derivative, rhs, simulate, simulate_batch
+from trms_sim.effects import (
+    Backlash,
+    CrossCoupling,
+    DeadZone,
+    InputDelay,
+    SensorOffset,
+    ThrustAsymmetry,
+    ThrustDrift,
+    YawCable,
+    YawStopper,
+)
 from trms_sim.errors import SimulationInputError
 
 P = default_params()
@@ -139,3 +150,22 @@ def test_an_effect_adds_a_term_without_touching_the_nominal_equations():
     assert_allclose(batch[1].x, sprung.x, rtol=1e-12, atol=1e-12)
     with pytest.raises(SimulationInputError, match="nominal model only"):
         simulate_batch(u, effects=[_YawSpring(0.05)], backend="numba")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: [ThrustAsymmetry("main", np.linspace(0.5, 1.5, 4))],
+    lambda: [ThrustAsymmetry("tail", 0.6), ThrustDrift("main", 0.2, 30.0)],
+    lambda: [YawCable(np.linspace(0.01, 0.2, 4), 0.3), YawStopper(0.4)],
+    lambda: [DeadZone("main", 0.3), Backlash("tail", np.linspace(0.1, 1.0, 4)), InputDelay("both", 0.1), CrossCoupling(1.4),
+             SensorOffset("pitch", 0.1)],
+    lambda: [YawCable(0.05, 0.1), YawCable(0.02, -0.4), ThrustDrift("tail", np.linspace(-0.3, 0.3, 4))],
+])
+def test_the_compiled_kernel_runs_the_vocabularys_effects_as_the_array_code_does(make):
+    rng = np.random.default_rng(1)
+    u = rng.uniform(-2.0, 2.0, (4, 8, 2)).repeat(100, axis=1)
+    x0 = rng.uniform(-0.5, 0.5, (4, 4))
+    a = simulate_batch(u, 0.01, x0=x0, effects=make(), backend="numpy", substeps=2, t0=3.0)
+    b = simulate_batch(u, 0.01, x0=x0, effects=make(), backend="numba", substeps=2, t0=3.0)
+    assert_allclose(b.x, a.x, rtol=1e-12, atol=1e-12)
+    assert_allclose(b.y, a.y, rtol=1e-12, atol=1e-12)
+    assert_allclose(b.u, a.u, rtol=0, atol=0)

@@ -45,6 +45,13 @@ class Effect:
         """Map commanded voltages ``u[..., 0:2]`` (V) to the voltages the rotors see, at time t (s)."""
         return u
 
+    def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """:meth:`input_stage` over a whole record: ``u`` (B, N, 2) V at times ``t`` (N,) s, from a reset
+        state; returns (B', N, 2) with B' the batch of the effect's parameters where B is 1. Effects
+        override it with array code (the default calls :meth:`input_stage` per sample)."""
+        self.reset()
+        return np.stack([self.input_stage(u[:, k], float(t[k])) for k in range(u.shape[1])], axis=1)
+
     def rotor_gains(self, tau1: Any, tau2: Any, t: float) -> tuple[Any, Any] | None:
         """Factors on the main and tail rotor torques, or None for none."""
         return None
@@ -66,6 +73,14 @@ class Effect:
     def parameters(self) -> dict[str, float]:
         """The effect's parameters, as written to a parameter file."""
         return {}
+
+    def kernel_terms(self) -> dict[str, Any] | None:
+        """What the effect adds inside the equations, as columns of the compiled kernel's effect table
+        (:data:`trms_sim.fastpath.EFFECT_COLUMNS`), or None when it cannot be compiled. Effects that act only
+        on the input, the output or the cross gain add nothing inside: ``{}``."""
+        if type(self).rotor_gains is Effect.rotor_gains and type(self).extra_torques is Effect.extra_torques:
+            return {}
+        return None
 
 
 #: Registry of the effects a parameter file may name.
@@ -158,6 +173,13 @@ class DeadZone(Effect):
         out[..., self.i] = np.sign(v) * np.maximum(np.abs(v) - self.threshold_v, 0.0)
         return out
 
+    def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
+        th = np.reshape(self.threshold_v, (-1, 1))
+        out = np.array(np.broadcast_to(u, (max(th.shape[0], u.shape[0]), *u.shape[1:])), dtype=float)
+        v = out[..., self.i]
+        out[..., self.i] = np.sign(v) * np.maximum(np.abs(v) - th, 0.0)
+        return out
+
     def parameters(self) -> dict[str, Any]:
         return {"channel": self.channel, "threshold_v": _out(self.threshold_v)}
 
@@ -180,6 +202,9 @@ class ThrustAsymmetry(Effect):
     def parameters(self) -> dict[str, Any]:
         return {"channel": self.channel, "backward_gain": _out(self.backward_gain)}
 
+    def kernel_terms(self) -> dict[str, Any]:
+        return {f"backward_gain_{self.channel}": self.backward_gain}
+
 
 @register_effect
 class Backlash(Effect):
@@ -201,6 +226,14 @@ class Backlash(Effect):
         half = 0.5 * self.width_v
         self._y = v if self._y is None else np.clip(self._y, v - half, v + half)
         out[..., self.i] = self._y
+        return out
+
+    def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
+        from .fastpath import play_series  # local import: fastpath imports the model, which imports effects
+
+        half = 0.5 * np.reshape(self.width_v, -1)
+        out = np.array(np.broadcast_to(u, (max(half.size, u.shape[0]), *u.shape[1:])), dtype=float)
+        out[..., self.i] = play_series(np.ascontiguousarray(out[..., self.i]), np.broadcast_to(half, out.shape[0]).copy())
         return out
 
     def parameters(self) -> dict[str, Any]:
@@ -242,6 +275,19 @@ class InputDelay(Effect):
             out[:, self.cols] = rows[:, self.cols]
         return out
 
+    def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
+        n = u.shape[1]
+        dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 1.0
+        lag = np.reshape(np.rint(np.asarray(self.delay_s) / dt).astype(int), (-1, 1))
+        b = max(lag.shape[0], u.shape[0])
+        out = np.array(np.broadcast_to(u, (b, *u.shape[1:])), dtype=float)
+        src = np.maximum(np.arange(n)[None, :] - lag, 0)  # before the record: its first command
+        src = np.broadcast_to(src, (b, n))
+        rows = np.arange(b)[:, None]
+        for c in self.cols:
+            out[:, :, c] = out[rows, src, c]
+        return out
+
     def parameters(self) -> dict[str, Any]:
         return {"channel": self.channel, "delay_s": _out(self.delay_s)}
 
@@ -261,6 +307,10 @@ class YawCable(Effect):
 
     def parameters(self) -> dict[str, Any]:
         return {"stiffness_nm_per_rad": _out(self.stiffness_nm_per_rad), "rest_rad": _out(self.rest_rad)}
+
+    def kernel_terms(self) -> dict[str, Any]:
+        k = np.asarray(self.stiffness_nm_per_rad)
+        return {"cable_stiffness": k, "cable_stiffness_rest": k * np.asarray(self.rest_rad)}
 
 
 @register_effect
@@ -286,6 +336,9 @@ class YawStopper(Effect):
         return {"limit_rad": _out(self.limit_rad), "stiffness_nm_per_rad": self.stiffness_nm_per_rad,
                 "damping_nms_per_rad": self.damping_nms_per_rad}
 
+    def kernel_terms(self) -> dict[str, Any]:
+        return {"stop_limit": self.limit_rad, "stop_stiffness": self.stiffness_nm_per_rad, "stop_damping": self.damping_nms_per_rad}
+
 
 @register_effect
 class ThrustDrift(Effect):
@@ -309,6 +362,9 @@ class ThrustDrift(Effect):
         if np.any(np.asarray(self.time_offset_s) != 0):
             out["time_offset_s"] = _out(self.time_offset_s)
         return out
+
+    def kernel_terms(self) -> dict[str, Any]:
+        return {f"drift_{self.channel}": np.asarray(self.drift_per_min) / 60.0, f"drift_offset_{self.channel}": self.time_offset_s}
 
 
 @register_effect

@@ -14,7 +14,15 @@ import numpy as np
 
 from . import model
 
-__all__ = ["available", "batch_nominal"]
+__all__ = ["available", "batch_nominal", "effect_table", "EFFECT_COLUMNS", "play_series"]
+
+#: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
+#: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
+#: stiffness x rest angle (N m/rad, N m), the yaw stop's limit (rad), stiffness and damping.
+EFFECT_COLUMNS = {"backward_gain_main": 1.0, "backward_gain_tail": 1.0, "drift_main": 0.0, "drift_tail": 0.0,
+                  "drift_offset_main": 0.0, "drift_offset_tail": 0.0, "cable_stiffness": 0.0, "cable_stiffness_rest": 0.0,
+                  "stop_limit": np.inf, "stop_stiffness": 0.0, "stop_damping": 0.0}
+_ADDED = ("cable_stiffness", "cable_stiffness_rest")  # two cables add up; every other column is one effect's
 
 try:  # Numba is a pinned dependency; the NumPy path still works without it.
     import numba
@@ -32,6 +40,66 @@ def available() -> bool:
 def _build():
     sgn = numba.njit(cache=True)(model._sign_scalar)
     eq = numba.njit(cache=True)(model._bind(model._equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
+
+    @numba.njit(cache=True)
+    def terms(x, t, e):  # pragma: no cover - compiled; the effects' terms of trms_sim.effects, from the table row e
+        g1 = e[0] if x[4] < 0.0 else 1.0
+        g2 = e[1] if x[5] < 0.0 else 1.0
+        g1 *= max(1.0 + e[2] * (t + e[4]), 0.05)
+        g2 *= max(1.0 + e[3] * (t + e[5]), 0.05)
+        m_yaw = -e[6] * x[2] + e[7]
+        lim = e[8]
+        if x[2] > lim or x[2] < -lim:
+            excess = x[2] - lim if x[2] > lim else x[2] + lim
+            m_yaw += -e[9] * excess - e[10] * x[3]
+        return g1, g2, m_yaw
+
+    @numba.njit(cache=True)
+    def kernel_fx(X0, U, C, E, dt, t0, substeps, out):  # pragma: no cover - compiled
+        nb, n = U.shape[0], U.shape[1]
+        h = dt / substeps
+        hh = 0.5 * h
+        h6 = h / 6.0
+        x = np.empty(7)
+        y = np.empty(7)
+        k1 = np.empty(7)
+        k2 = np.empty(7)
+        k3 = np.empty(7)
+        k4 = np.empty(7)
+        for b in range(nb):
+            c = C[b]
+            e = E[b]
+            for i in range(7):
+                x[i] = X0[b, i]
+                out[b, 0, i] = x[i]
+            for k in range(n):
+                u1 = U[b, k, 0]
+                u2 = U[b, k, 1]
+                for s in range(substeps):
+                    ts = t0 + k * dt + s * h
+                    g1, g2, my = terms(x, ts, e)
+                    d = eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, my)
+                    for i in range(7):
+                        k1[i] = d[i]
+                        y[i] = x[i] + hh * d[i]
+                    g1, g2, my = terms(y, ts + hh, e)
+                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, g1, g2, 0.0, my)
+                    for i in range(7):
+                        k2[i] = d[i]
+                        y[i] = x[i] + hh * d[i]
+                    g1, g2, my = terms(y, ts + hh, e)
+                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, g1, g2, 0.0, my)
+                    for i in range(7):
+                        k3[i] = d[i]
+                        y[i] = x[i] + h * d[i]
+                    g1, g2, my = terms(y, ts + h, e)
+                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, g1, g2, 0.0, my)
+                    for i in range(7):
+                        k4[i] = d[i]
+                        x[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+                for i in range(7):
+                    out[b, k + 1, i] = x[i]
+        return out
 
     @numba.njit(cache=True)
     def kernel(X0, U, C, dt, substeps, out):  # pragma: no cover - compiled
@@ -74,7 +142,36 @@ def _build():
                     out[b, k + 1, i] = x[i]
         return out
 
-    return kernel
+    return kernel, kernel_fx
+
+
+def effect_table(effects, b: int) -> np.ndarray | None:
+    """The (B, len(EFFECT_COLUMNS)) table of the effects' in-equation terms, None when an effect has
+    none that the kernel knows (or two effects claim one column that does not add up)."""
+    table = {k: np.full(b, v) for k, v in EFFECT_COLUMNS.items()}
+    seen: set[str] = set()
+    for e in effects:
+        terms = e.kernel_terms()
+        if terms is None:
+            return None
+        for k, v in terms.items():
+            if k in seen and k not in _ADDED:
+                return None
+            seen.add(k)
+            v = np.broadcast_to(np.asarray(v, dtype=float), (b,))
+            table[k] = table[k] + v if k in _ADDED else v.copy()
+    return np.stack([table[k] for k in EFFECT_COLUMNS], axis=1)
+
+
+def batch_effects(X0: np.ndarray, U: np.ndarray, C: np.ndarray, E: np.ndarray, dt: float, t0: float, substeps: int) -> np.ndarray:
+    """As :func:`batch_nominal`, with the effects' terms of the table E (B, len(EFFECT_COLUMNS)) from
+    :func:`effect_table`, at plant times from t0 (s)."""
+    global _kernel
+    if _kernel is None:
+        _kernel = _build()
+    out = np.empty((U.shape[0], U.shape[1] + 1, 7))
+    return _kernel[1](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float),
+                      np.ascontiguousarray(E, dtype=float), float(dt), float(t0), int(substeps), out)
 
 
 def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, substeps: int) -> np.ndarray:
@@ -86,5 +183,28 @@ def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, subst
     if _kernel is None:
         _kernel = _build()
     out = np.empty((U.shape[0], U.shape[1] + 1, 7))
-    return _kernel(np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float),
-                   float(dt), int(substeps), out)
+    return _kernel[0](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float),
+                      float(dt), int(substeps), out)
+
+
+def _play(v: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Play (backlash) over each row of v (B, N): y_0 = v_0, y_k = clip(y_(k-1), v_k - half, v_k + half)."""
+    out = np.empty_like(v)
+    for b in range(v.shape[0]):
+        y = v[b, 0]
+        for k in range(v.shape[1]):
+            lo, hi = v[b, k] - half[b], v[b, k] + half[b]
+            y = lo if y < lo else (hi if y > hi else y)
+            out[b, k] = y
+    return out
+
+
+_play_kernel = None
+
+
+def play_series(v: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """:func:`_play` compiled by Numba when it is installed (the same loop in Python otherwise)."""
+    global _play_kernel
+    if _play_kernel is None:
+        _play_kernel = numba.njit(cache=True)(_play) if numba is not None else _play
+    return _play_kernel(v, half)

@@ -248,13 +248,29 @@ def simulate_batch(
     u = clip_voltage(np.broadcast_to(u, (b, *u.shape[-2:])) if u.ndim == 2 else u)
     n = u.shape[1]
     X0 = _initial_state(x0, lock_pitch, lock_yaw, b)
-    use_numba = backend == "numba" or (backend == "auto" and not effects and fastpath.available())
+    table = fastpath.effect_table(effects, b) if effects else None
+    use_numba = backend == "numba" or (backend == "auto" and (not effects or table is not None) and fastpath.available())
     if use_numba:
-        if effects:
-            raise SimulationInputError("the numba backend runs the nominal model only; use backend='numpy' with effects")
-        c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
+        if effects and table is None:
+            names = ", ".join(repr(e.name) for e in effects if e.kernel_terms() is None) or "two effects on one term"
+            raise SimulationInputError(f"the numba backend runs the nominal model only, with the effects that give their kernel "
+                                       f"terms (not {names}); use backend='numpy'")
+        cross = 1.0
+        for e in effects:
+            g = e.cross_gain()
+            if g is not None:
+                cross = cross * np.asarray(g, dtype=float)
+        in_fx = _input_effects(effects)
+        if in_fx:
+            for e in in_fx:
+                u = e.input_series(np.broadcast_to(u, (b, n, 2)), t0 + dt * np.arange(n))
+            u = np.ascontiguousarray(np.broadcast_to(u, (b, n, 2)))
+        c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross)
         C = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (b,)) for v in c], axis=1)
-        x = fastpath.batch_nominal(X0, u, C, dt, substeps)
+        if table is None or not np.any(table != fastpath.effect_table([], b)):
+            x = fastpath.batch_nominal(X0, u, C, dt, substeps)
+        else:
+            x = fastpath.batch_effects(X0, u, C, table, dt, t0, substeps)
         return BatchTrajectory(t0 + dt * np.arange(n + 1), x, u, _output_stage(effects, x))
     f = make_derivative(params, effects=effects, lock_pitch=lock_pitch, lock_yaw=lock_yaw, vectorised=True)
     in_fx = _input_effects(effects)
