@@ -9,7 +9,7 @@ import pytest
 from hidden_effects import make_case
 
 from trms_identification.datasets import from_columns, write_csv
-from trms_identification.diagnose import diagnose
+from trms_identification.diagnose import calibrate, diagnose, pure_simulation_rms
 from trms_identification.diagnose_report import main
 from trms_sim import simulate
 from trms_sim.effects import build_effects
@@ -74,3 +74,54 @@ def test_bad_input_is_refused_with_the_file_and_the_problem_named(tmp_path, caps
     assert main([str(tmp_path / "none.csv")]) == 2 and "none.csv: cannot read" in capsys.readouterr().err
     assert main([str(tmp_path / "hot.csv"), "--params", str(tmp_path / "nope.yaml")]) == 2
     assert "nope.yaml" in capsys.readouterr().err
+
+
+def test_a_wrong_parameter_is_a_finding_in_the_spec_form_and_extended_yaml_carries_it(tmp_path):
+    case = make_case(103, "open_loop", 120.0, n_effects=0, n_groups=2)  # pitch inertia and yaw inertia off
+    csv = write_csv(case.data, tmp_path / "run.csv")
+    assert main([str(csv), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["verdict"] == "explained"
+    pitch = next(f for f in rep["findings"] if f["channel"] == "pitch")
+    assert pitch["effect"] == "parameter" and pitch["group"] == "pitch_inertia"
+    entry = pitch["parameters"]["I1"]
+    assert set(entry) == {"value", "nominal", "ci95", "unit"} and entry["unit"] == "kg m^2" and entry["nominal"] == 0.068
+    true_i1 = 0.068 * case.factors["I1"]
+    assert entry["value"] == pytest.approx(true_i1, rel=0.02) and entry["ci95"][0] < entry["value"] < entry["ci95"][1]
+    assert not entry["ci95"][0] <= entry["nominal"] <= entry["ci95"][1]  # named: its interval leaves the nominal value out
+    assert pitch["gain"]["pitch"] > 10 and "validation windows" in pitch["evidence"]
+    assert all(f["effect"] == "parameter" for f in rep["findings"])  # no effect blamed
+    cfg = load_config(tmp_path / "out" / "extended.yaml")  # the corrected parameters run as any parameter file
+    assert cfg.params.I1 == pytest.approx(entry["value"], rel=1e-5) and not cfg.effects
+    u = case.data.u[:3000]
+    truth = simulate(u, 0.01, params=load_config().params.replace(**{k: getattr(load_config().params, k) * f
+                                                                      for k, f in case.factors.items()}))
+    extended, nominal = simulate(u, 0.01, params=cfg.params), simulate(u, 0.01)
+    assert np.max(np.abs(extended.pitch - truth.pitch)) < 0.2 * np.max(np.abs(nominal.pitch - truth.pitch))
+
+
+def test_calibration_fits_every_parameter_at_once_and_flags_a_bound():
+    case = make_case(101, "closed_loop_calm", 180.0, n_effects=0, n_groups=3)  # main lag, main and tail thrust off
+    p, rec = calibrate(case.data, starts=2)  # every calibrated parameter at once
+    assert rec["status"] == "converged" and rec["fit_after"]["pitch"] > max(95.0, rec["fit_before"]["pitch"] + 10)
+    assert "least squares" in rec["method"] and len(rec["starts"]) == 4  # two starts, each sign of kc
+    nominal = load_config().params
+    assert p.T11 == pytest.approx(nominal.T11 * case.factors["T11"], rel=0.05)
+    lo, hi = rec["parameters"]["T11"]["ci95"]
+    assert lo < p.T11 < hi
+    # the main rotor's torque at tau = 1 (the tail's trades against the cross reaction in a closed yaw loop)
+    assert p.a1 + p.b1 == pytest.approx((nominal.a1 + nominal.b1) * case.factors["a1"], rel=0.05)
+    assert rec["fit_after"]["yaw"] > rec["fit_before"]["yaw"]
+    p, rec = calibrate(case.data, names=("T11",), starts=1, bound_factor=1.05)  # the truth (x 1.18) lies outside
+    assert rec["status"] == "at_bound" and rec["at_bound"] == ["T11"] and rec["parameters"]["T11"]["at_bound"]
+    assert p.T11 == pytest.approx(1.1 * 1.05, rel=1e-3) and "not physical estimates" in rec["message"]
+
+
+def test_whole_record_calibration_lowers_the_error_of_one_simulation_of_the_record():
+    case = make_case(122, "open_loop", 60.0, n_effects=0, n_groups=2)  # main rotor lag and thrust off
+    before = pure_simulation_rms(case.data)
+    p, rec = calibrate(case.data, whole=True, names=("T11", "b1", "a1"), starts=1)
+    after = pure_simulation_rms(case.data, p)
+    assert "whole record" in rec["method"] and rec["parameters"]["T11"]["ci95"] is None  # one window: no interval
+    assert after["pitch"] < 0.2 * before["pitch"]
+    assert p.T11 == pytest.approx(1.1 * case.factors["T11"], rel=0.05)

@@ -9,37 +9,53 @@ dynamics (linear in the input the rotors see) integrated exactly over the whole 
 open-loop replay of a long record is meaningless (yaw integrates, pitch is lightly damped); windows
 keep every stretch informative and make the windows the independent units of the statistics.
 
-Split: windows alternate between estimation (even) and validation (odd). Each candidate (an effect
-on a channel, its parameters on a grid and a finer grid around the best) is fitted on the estimation
-windows. It is accepted when, on the validation windows, it lowers the normalised squared error in
-a one-sided Wilcoxon signed-rank test over windows at level ``alpha`` (the window, not the sample,
-is the unit: output-error residuals are correlated within a window, so a sample-level F-test would
-be invalid), by at least ``min_gain`` of the error of the model so far, with parameters beyond the detection
-limits of :data:`DETECTION_LIMITS` (a dead zone of 0.01 V only soaks up other errors). Once the
-effects are selected, their parameters are refitted in turn on all windows; the reported gains are
-validation-window fits with and without each effect. Accepted candidates are added one at a time (forward
-selection, up to ``max_effects``), the next ones tested on top of them; the accepted set is then
-refitted in turn.
+Candidates: every effect of the vocabulary on each channel it can act on, and every physical group of
+the spec's parameters that may simply be wrong for a rig (:data:`PARAMETER_GROUPS`: gravity torque,
+pitch inertia, pitch friction, gyroscopic term, yaw inertia, yaw friction, the cross reaction's
+lead-lag, main and tail rotor lag, main and tail thrust gain), named ``parameter`` with the channel
+it belongs to. Both kinds compete in one forward selection on the same data and the same test.
+
+Split: windows alternate between estimation (even) and validation (odd). An effect is fitted on the
+estimation windows by grids of its parameters (a grid, then finer grids around the best; every
+window of every grid value in one batch simulation); a parameter group by least squares on log
+factors (:func:`scipy.optimize.least_squares`, every Jacobian column from one batch simulation),
+together with the groups and the effects' continuous parameters already selected. A candidate is
+accepted when, on the validation windows, it lowers the normalised squared error in a one-sided
+Wilcoxon signed-rank test over windows at level ``alpha`` (the window, not the sample, is the unit:
+output-error residuals are correlated within a window, so a sample-level F-test would be invalid), by
+at least ``min_gain`` of the error of the model so far, beyond a detection limit (an effect's
+parameters beyond :data:`DETECTION_LIMITS`; a group's factors at least 3 % off and off the nominal
+values in a window-clustered Wald test). Accepted candidates are added one at a time (up to
+``max_effects`` effects and ``max_groups`` groups), the best first; after each, everything accepted is
+refitted together by least squares, so that a grid's resolution is not left for a parameter to soak
+up. Backward elimination then takes out whatever the others explain as well (an effect that a
+parameter change explains as well is not named, and the other way round). At the end everything
+selected is refitted together on all windows; 95 % intervals of the parameters come from the
+window-clustered (sandwich) covariance of the least-squares fit; a group whose factors are then not
+significantly off the nominal values is dropped; groups whose estimates are correlated above 0.9
+and are not each significant alone are one finding that says the data cannot tell them apart. The
+reported gains are validation-window fits with and without each finding.
 
 The first windows (three of the slowest rotor time constants) are left out, unless the record starts
 with the rig held still under constant voltages: the rotor states at the record's start are taken
 as the steady state of its first voltages. Forward selection stops when the
-validation error of the model so far is within ``noise_factor`` times the data's noise.
+validation error of the model so far is within ``stop_factor`` (2) times the data's noise.
 
-Verdicts: ``explained`` (at least one effect accepted), ``none`` (nothing accepted and the nominal
+Verdicts: ``explained`` (at least one effect or group accepted), ``none`` (nothing accepted and the nominal
 model's validation error is within ``noise_factor`` times the data's noise), ``unexplained`` (nothing
 accepted, error above the noise), ``not_identifiable`` (too few windows, or no rotor excited).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import signal, stats
+from scipy import optimize, signal, stats
 
 from trms_identification.datasets import Dataset
 from trms_sim import simulate_batch
@@ -56,12 +72,16 @@ from trms_sim.effects import (
     YawStopper,
 )
 from trms_sim.model import clip_voltage
-from trms_sim.params import ModelParams, default_params, params_from_mapping
+from trms_sim.params import PARAMETER_UNITS, ModelParams, default_params, params_from_mapping
 
-__all__ = ["Candidate", "Finding", "Diagnosis", "CALIBRATED", "calibrate", "candidates", "diagnose", "noise_level"]
+__all__ = ["Candidate", "ParameterGroup", "PARAMETER_GROUPS", "Finding", "Diagnosis", "CALIBRATED", "calibrate", "candidates",
+           "parameter_groups", "diagnose", "noise_level", "pure_simulation_rms"]
 
-#: Parameters the grey-box calibration fits (the motor gains k stay: they are degenerate with b1, b2).
-CALIBRATED = ("T11", "T21", "b1", "a1", "Mg", "B1psi", "I1", "b2", "a2", "B1phi", "B2phi", "I2", "kc", "Kgy")
+#: Parameters the grey-box calibration fits. The motor gains k stay (degenerate with b1, b2), and so do
+#: the inertias I1, I2: each axis's equation divided by a constant moves the same, so only torques per
+#: inertia can be told from motion; the inertias come from the nominal set or a tape measure and a
+#: scale (:mod:`trms_sim.first_principles`).
+CALIBRATED = ("T11", "T21", "b1", "a1", "Mg", "B1psi", "B2psi", "b2", "a2", "B1phi", "B2phi", "kc", "Kgy")
 SIGNED = ("kc",)  # the direction of the cross reaction differs between rigs
 
 OUTPUTS = ("pitch", "yaw")
@@ -134,6 +154,66 @@ def candidates(ds: Dataset) -> list[Candidate]:
     return out
 
 
+@dataclass(frozen=True)
+class ParameterGroup:
+    """A physical group of the spec's parameters that may be wrong for a rig (a cause named ``parameter``).
+
+    Each entry of ``free`` is one factor, fitted in log space, on the spec parameters it names (the
+    thrust gain scales ``a1`` and ``b1`` together)."""
+
+    name: str
+    channel: str
+    free: tuple[tuple[str, ...], ...]
+
+    @property
+    def key(self) -> str:
+        return f"parameter:{self.name}"
+
+    @property
+    def effect(self) -> str:
+        return "parameter"
+
+
+#: The parameter groups the diagnosis tests as causes. The cross reaction's gain ``kc`` is the
+#: vocabulary's ``cross_coupling``; the group here is the shape of its lead-lag filter.
+PARAMETER_GROUPS = (
+    ParameterGroup("gravity", "pitch", (("Mg",),)),
+    ParameterGroup("pitch_inertia", "pitch", (("I1",),)),
+    ParameterGroup("pitch_friction", "pitch", (("B1psi",), ("B2psi",))),
+    ParameterGroup("gyroscopic", "pitch", (("Kgy",),)),
+    ParameterGroup("yaw_inertia", "yaw", (("I2",),)),
+    ParameterGroup("yaw_friction", "yaw", (("B1phi",), ("B2phi",))),
+    ParameterGroup("cross_reaction", "yaw", (("T0",), ("Tp",))),
+    ParameterGroup("main_lag", "main", (("T11",),)),
+    ParameterGroup("main_thrust", "main", (("a1", "b1"),)),
+    ParameterGroup("tail_lag", "tail", (("T21",),)),
+    ParameterGroup("tail_thrust", "tail", (("a2", "b2"),)),
+)
+#: Smallest factor on a parameter that is taken as a change (log), and the search bounds of a factor (log).
+PARAMETER_DETECTION_LOG = math.log(1.03)
+PARAMETER_BOUND_LOG = math.log(20.0)
+
+
+def parameter_groups(ds: Dataset, params: ModelParams, *, lock_pitch: bool = False, lock_yaw: bool = False) -> list[ParameterGroup]:
+    """The parameter groups the data can speak to (an axis that moves, a rotor that is excited; no
+    factor on a parameter that is zero)."""
+    main = bool(np.std(ds.u[:, 0]) > 1e-3)
+    tail = bool(np.std(ds.u[:, 1]) > 1e-3)
+    values = params.as_dict()
+    out = []
+    for g in PARAMETER_GROUPS:
+        if (g.channel == "pitch" and lock_pitch) or (g.channel == "yaw" and lock_yaw):
+            continue
+        if g.channel in ("main", "tail") and not (main if g.channel == "main" else tail):
+            continue
+        if (g.name == "cross_reaction" and not main) or (g.name == "gyroscopic" and (lock_yaw or not main)):
+            continue
+        free = tuple(names for names in g.free if all(values[n] != 0.0 for n in names))
+        if free:
+            out.append(ParameterGroup(g.name, g.channel, free))
+    return out
+
+
 def noise_level(y: np.ndarray) -> float:
     """Standard deviation (rad) of the measurement noise on y: white noise from the second differences
     (robustly), and at least the encoder's quantisation noise q / sqrt(12) (q: the smallest step seen)
@@ -156,6 +236,7 @@ class Finding:
     gain: dict[str, float]  # validation fit points per output, against the model without it
     evidence: str
     p_value: float
+    group: str = ""  # the parameter group(s) of a ``parameter`` finding
 
 
 @dataclass
@@ -176,15 +257,17 @@ class Diagnosis:
     elapsed_s: float = 0.0
     effects: list[Effect] = field(default_factory=list, repr=False)
     series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # t, measured, nominal, extended (validation windows)
+    params: ModelParams | None = None  # the corrected parameters (the given ones where no group was accepted)
+    dropped: list[str] = field(default_factory=list)  # groups selected but not significantly off at the final refit
 
 
 class _Windows:
     """The windowed simulation of one dataset (see the module docstring)."""
 
     def __init__(self, ds: Dataset, params: ModelParams, window_s: float, lock_pitch: bool, lock_yaw: bool,
-                 starts: np.ndarray | None = None) -> None:
+                 starts: np.ndarray | None = None, length: int | None = None) -> None:
         self.ds, self.params, self.lock_pitch, self.lock_yaw = ds, params, lock_pitch, lock_yaw
-        self.L = max(10, round(window_s / ds.dt))
+        self.L = max(10, round(window_s / ds.dt)) if length is None else int(length)
         n = ds.t.size
         # the rotor states at the record's start are unknown (taken as the steady state of its first
         # voltages): leave out three of the slowest rotor/filter time constants
@@ -213,13 +296,13 @@ class _Windows:
         out = np.empty((*u_eff.shape[:2], 3))
         for col, (k, T1, T0) in enumerate(((p.k1, p.T11, p.T10), (p.k2, p.T21, p.T20))):
             a, b = k / T1, T0 / T1
-            num, den, _ = signal.cont2discrete(([a], [1.0, b]), dt, method="zoh")
+            num, den = _zoh((a,), (1.0, b), dt)
             v = u_eff[:, :, col]
             ss = (a / b) * v[:, :1]
             out[:, :, col] = ss + signal.lfilter(np.squeeze(num), den, v - v[:, :1], axis=1)
         # x_cross follows tau_main through 1 / (Tp s + 1): exact for tau_main of the ZOH-driven rotor
         a, b = p.k1 / p.T11, p.T10 / p.T11
-        num, den, _ = signal.cont2discrete(([a / p.Tp], np.polymul([1.0, b], [1.0, 1.0 / p.Tp])), dt, method="zoh")
+        num, den = _zoh((a / p.Tp,), tuple(np.polymul([1.0, b], [1.0, 1.0 / p.Tp])), dt)
         v = u_eff[:, :, 0]
         out[:, :, 2] = (a / b) * v[:, :1] + signal.lfilter(np.squeeze(num), den, v - v[:, :1], axis=1)
         return out
@@ -232,14 +315,9 @@ class _Windows:
         other = [e for e in effects if type(e).input_stage is Effect.input_stage]
         n = self.ds.t.size
         if in_fx:
-            u_eff = np.empty((p_count, n, 2))
+            u_eff = np.broadcast_to(self.u, (p_count, n, 2))
             for e in in_fx:
-                e.reset()
-            for k in range(n):
-                uk = np.broadcast_to(self.u[k], (p_count, 2))
-                for e in in_fx:
-                    uk = e.input_stage(uk, float(self.ds.t[k]))
-                u_eff[:, k] = uk
+                u_eff = e.input_series(u_eff, self.ds.t)
         else:
             u_eff = np.broadcast_to(self.u, (p_count, n, 2))
         rotor_keys = {"k1", "T11", "T10", "k2", "T21", "T20", "Tp"} & set(overrides or {})
@@ -276,8 +354,7 @@ class _Windows:
             for k, v in overrides.items():
                 params[k] = np.repeat(np.asarray(v, float), w)
         tr = simulate_batch(u_win.reshape(p_count * w, self.L, 2), self.ds.dt, params=params, x0=x0.reshape(p_count * w, 7),
-                            effects=batch_fx, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, backend="auto" if not batch_fx
-                            else "numpy", batch=p_count * w)
+                            effects=batch_fx, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, batch=p_count * w)
         y = tr.y[:, :self.L, :].reshape(p_count, w, self.L, 2)
         return np.where(np.isfinite(y), y, 1e3)
 
@@ -285,6 +362,13 @@ class _Windows:
         """(P, Wsel) normalised squared error per window (pitch and yaw weighted by their energy)."""
         e = y - self.y_win[windows][None]
         return np.sum(e ** 2 / self.energy, axis=(2, 3))
+
+
+@functools.lru_cache(maxsize=256)
+def _zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of num/den (cached: the rotor models repeat across candidates)."""
+    n, d, _ = signal.cont2discrete((list(num), list(den)), dt, method="zoh")
+    return n, d
 
 
 def _repeat(e: Effect, w: int) -> Effect:
@@ -328,10 +412,184 @@ def _fits(win: _Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]
     return out
 
 
+@dataclass
+class _Fit:
+    """A least-squares fit of log factors on parameters: the solution, the residuals there and their Jacobian."""
+
+    free: list[tuple[str, ...]]
+    x: np.ndarray
+    fun: np.ndarray
+    jac: np.ndarray
+    cost: float
+    at_bound: list[bool]
+    success: bool
+    effect_values: list[dict[str, float]] = field(default_factory=list)  # the refitted parameters of the effect slots
+    jac_all: np.ndarray | None = None  # the Jacobian over the groups' factors and the effects' parameters
+
+    def log_factors(self) -> dict[str, float]:
+        return {n: float(v) for names, v in zip(self.free, self.x) for n in names}
+
+
+def _overrides(base: dict[str, float], free: list[tuple[str, ...]], X: np.ndarray) -> dict[str, np.ndarray]:
+    """Model parameters (P,) for log factors X (P, k) on the parameter tuples ``free``."""
+    return {n: base[n] * np.exp(X[:, j]) for j, names in enumerate(free) for n in names}
+
+
+def _residuals(win: _Windows, effects: list[Effect], windows: np.ndarray, overrides: dict[str, np.ndarray] | None,
+               p_count: int) -> np.ndarray:
+    """(P, R) residuals (model minus measurement, each output over the square root of its energy) of the windows."""
+    y = win.simulate(effects, p_count, windows, overrides=overrides)
+    return ((y - win.y_win[windows][None]) / np.sqrt(win.energy)).reshape(p_count, -1)
+
+
+#: Effect parameters that the joint least-squares refit leaves to the grids (whole samples: no gradient).
+_GRID_ONLY = frozenset({"delay_s"})
+
+
+def _lsq(win: _Windows, effects: list[Effect], windows: np.ndarray, free: list[tuple[str, ...]], x0: np.ndarray | None = None,
+         bound: float = PARAMETER_BOUND_LOG, max_nfev: int = 40,
+         slots: list[tuple[Candidate, dict[str, float]]] = ()) -> _Fit:
+    """Log factors on the parameter tuples ``free`` (relative to ``win.params``), and the continuous
+    parameters of the effects in ``slots`` (candidate, fitted values; the other ``effects`` stay as
+    they are), minimising the windowed squared error by :func:`scipy.optimize.least_squares`; every
+    Jacobian column comes from one batch simulation."""
+    base = win.params.as_dict()
+    k = len(free)
+    names = [[n for n in p if n not in _GRID_ONLY] for _c, p in slots]
+    lo = [-bound] * k + [c.bounds[n][0] for (c, _p), ns in zip(slots, names) for n in ns]
+    hi = [bound] * k + [c.bounds[n][1] for (c, _p), ns in zip(slots, names) for n in ns]
+    scale = np.r_[np.ones(k), [max(abs(p[n]), 0.01 * (c.bounds[n][1] - c.bounds[n][0])) for (c, p), ns in zip(slots, names) for n in ns]]
+    start = np.r_[np.zeros(k) if x0 is None else np.asarray(x0, float), [p[n] for (_c, p), ns in zip(slots, names) for n in ns]]
+    lo, hi = np.array(lo, float), np.array(hi, float)
+    start = np.clip(start, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+    h = 1e-4 * scale
+
+    def model(X: np.ndarray) -> tuple[dict[str, np.ndarray] | None, list[Effect]]:
+        fx, j = list(effects), k
+        for (c, p), ns in zip(slots, names):
+            fx.append(c.build({**{n: np.full(X.shape[0], v) for n, v in p.items()}, **{n: X[:, j + i] for i, n in enumerate(ns)}}))
+            j += len(ns)
+        return (_overrides(base, free, X[:, :k]) if k else None), fx
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        over, fx = model(x[None])
+        return _residuals(win, fx, windows, over, 1)[0]
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        X = np.vstack([x[None], x[None] + np.diag(h)])
+        over, fx = model(X)
+        r = _residuals(win, fx, windows, over, X.shape[0])
+        return ((r[1:] - r[0]) / h[:, None]).T
+
+    res = optimize.least_squares(fun, start, jac=jac, bounds=(lo, hi), method="trf", max_nfev=max_nfev, xtol=1e-6, ftol=1e-8,
+                                 x_scale=scale)
+    J = res.jac if res.jac is not None else jac(res.x)
+    fitted, j = [], k
+    for (_c, p), ns in zip(slots, names):
+        fitted.append({**p, **{n: float(res.x[j + i]) for i, n in enumerate(ns)}})
+        j += len(ns)
+    return _Fit(list(free), res.x[:k], res.fun, np.asarray(J)[:, :k], float(np.sum(res.fun ** 2)),
+                [bool(abs(v) > 0.99 * bound) for v in res.x[:k]], bool(res.success), fitted, np.asarray(J))
+
+
+def _covariance(fit: _Fit, n_windows: int) -> np.ndarray:
+    """Window-clustered (sandwich) covariance of the log factors: residuals are correlated within a
+    window (output error), the windows are the independent units."""
+    jac = fit.jac if fit.jac_all is None else fit.jac_all  # effects' parameters too: the groups' block then counts them
+    k = jac.shape[1]
+    J = jac.reshape(n_windows, -1, k)
+    r = fit.fun.reshape(n_windows, -1)
+    g = np.einsum("wnk,wn->wk", J, r)
+    bread = np.linalg.pinv(jac.T @ jac)
+    n = fit.x.size
+    return (bread @ (g.T @ g) @ bread * n_windows / max(n_windows - k, 1))[:n, :n]
+
+
+def _wald_p(x: np.ndarray, cov: np.ndarray) -> float:
+    """p-value of "all these log factors are 0" (the nominal values) under the covariance."""
+    try:
+        q = float(x @ np.linalg.solve(cov, x))
+    except np.linalg.LinAlgError:
+        q = float(x @ np.linalg.pinv(cov) @ x)
+    return float(stats.chi2.sf(q, x.size))
+
+
+class _Model:
+    """The model under selection: log factors on the parameters of accepted groups and accepted effects."""
+
+    def __init__(self, win0: _Windows) -> None:
+        self.win0 = win0
+        self.groups: list[ParameterGroup] = []
+        self.logf: dict[str, float] = {}
+        self.effects: list[tuple[Candidate, dict[str, float], Effect]] = []
+        self._win = win0
+
+    @property
+    def free(self) -> list[tuple[str, ...]]:
+        return [names for g in self.groups for names in g.free]
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.array([self.logf.get(names[0], 0.0) for names in self.free])
+
+    @property
+    def effect_list(self) -> list[Effect]:
+        return [e for _, _, e in self.effects]
+
+    def params(self) -> ModelParams:
+        base = self.win0.params.as_dict()
+        return params_from_mapping({k: v * math.exp(self.logf.get(k, 0.0)) for k, v in base.items()})
+
+    def window(self) -> _Windows:
+        """The windowed simulation at the current parameters (same windows as the base)."""
+        if not self.logf:
+            return self.win0
+        if self._win.params is self.win0.params or self._win.params != self.params():
+            w0 = self.win0
+            self._win = _Windows(w0.ds, self.params(), w0.L * w0.ds.dt, w0.lock_pitch, w0.lock_yaw, starts=w0.starts)
+        return self._win
+
+    def copy(self) -> _Model:
+        m = _Model(self.win0)
+        m.groups, m.logf, m.effects = list(self.groups), dict(self.logf), list(self.effects)
+        return m
+
+    def refit_parameters(self, windows: np.ndarray, *, effects: bool = False) -> _Fit | None:
+        """The accepted groups' factors refitted together given the effects (with ``effects``: together
+        with the effects' continuous parameters, one least-squares fit of everything)."""
+        if not self.groups and not (effects and self.effects):
+            self.logf = {}
+            return None
+        slots = [(c, p) for c, p, _e in self.effects] if effects else []
+        fixed = [] if effects else self.effect_list
+        fit = _lsq(self.win0, fixed, windows, self.free, self.x, slots=slots)
+        self.logf = fit.log_factors()
+        if effects:
+            self.effects = [(c, p, c.build(p)) for (c, _p, _e), p in zip(self.effects, fit.effect_values)]
+        return fit
+
+    def y(self, windows: np.ndarray) -> np.ndarray:
+        return self.window().simulate(self.effect_list, 1, windows)[0]
+
+
+def _without(model: _Model, item: Any, est: np.ndarray, *, refit: bool = True) -> _Model:
+    """The model without one accepted group or effect, the remaining groups refitted on ``est`` (or left as they are)."""
+    m = model.copy()
+    if isinstance(item, ParameterGroup):
+        m.groups = [g for g in m.groups if g is not item]
+        m.logf = {k: v for k, v in m.logf.items() if k not in {n for names in item.free for n in names}}
+    else:
+        m.effects = [t for t in m.effects if t[0] is not item]
+    if m.groups and refit:
+        m.refit_parameters(est)
+    return m
+
+
 def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float = 5.0, alpha: float = 0.05,
-             min_gain: float = 0.10, max_effects: int = 2, noise_factor: float = 5.0, lock_pitch: bool = False,
-             lock_yaw: bool = False, progress: bool = False) -> Diagnosis:
-    """Diagnose ``ds`` against the nominal model ``params`` (see the module docstring)."""
+             min_gain: float = 0.10, max_effects: int = 2, max_groups: int = 5, noise_factor: float = 5.0, stop_factor: float = 2.0,
+             parameters: bool = True, lock_pitch: bool = False, lock_yaw: bool = False, progress: bool = False) -> Diagnosis:
+    """Diagnose ``ds`` against the nominal model ``params`` (see the module docstring): effects of the
+    vocabulary and, with ``parameters``, wrong parameter groups compete in one forward selection."""
     started = time.monotonic()
     params = params or default_params()
     scheme = f"windows of {window_s:g} s re-initialised from the measured state (angles, rates; rotor states from the input)"
@@ -342,78 +600,87 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     excited = [ch for i, ch in enumerate(("main", "tail")) if np.std(ds.u[:, i]) > 1e-3]
     if val.size < 3 or est.size < 3:
         return Diagnosis("not_identifiable", [], {}, {}, scheme, split, reason=f"{ds.t[-1] - ds.t[0]:.1f} s of data give {w} windows "
-                         f"of {window_s:g} s; at least 6 are needed", elapsed_s=time.monotonic() - started)
+                         f"of {window_s:g} s; at least 6 are needed", elapsed_s=time.monotonic() - started, params=params)
     if not excited:
         return Diagnosis("not_identifiable", [], {}, {}, scheme, split, reason="neither rotor's voltage changes: no excitation",
-                         elapsed_s=time.monotonic() - started)
+                         elapsed_s=time.monotonic() - started, params=params)
     noise = {name: noise_level(ds.y[:, i]) for i, name in enumerate(OUTPUTS)}
     y_nom_val = win.simulate([], 1, val)[0]
     cost_nom_val = win.costs(y_nom_val[None], val)[0]
     fit_nominal = _fits(win, y_nom_val, val)
     rms_nom = {name: float(np.sqrt(np.mean((win.y_win[val][..., i] - y_nom_val[..., i]) ** 2))) for i, name in enumerate(OUTPUTS)}
-    cands = candidates(ds)
-    accepted: list[tuple[Candidate, dict[str, float], Effect]] = []
+    every_candidate: list[Any] = [*candidates(ds), *(parameter_groups(ds, params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
+                                                     if parameters else [])]
+    pool = every_candidate
+    model = _Model(win)
     tested: list[dict[str, Any]] = []
     current_val_cost = cost_nom_val
-    pool = cands
-    for _round in range(max_effects):
+    for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
-        y_cur = win.simulate([e for _, _, e in accepted], 1, val)[0] if accepted else y_nom_val
+        y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
         rms = [float(np.sqrt(np.mean((win.y_win[val][..., i] - y_cur[..., i]) ** 2))) for i in range(2)]
-        if all(r <= noise_factor * noise[o] for r, o in zip(rms, OUTPUTS)):
+        if all(r <= stop_factor * noise[o] for r, o in zip(rms, OUTPUTS)):
             break
         results = []
-        base = [e for _, _, e in accepted]
-        taken = {c.key for c, _, _ in accepted} | {c.effect for c, _, _ in accepted if c.effect in ("yaw_cable", "yaw_stopper")}
+        base = model.effect_list
+        taken = {c.key for c, _, _ in model.effects} | {g.key for g in model.groups}
+        taken |= {c.effect for c, _, _ in model.effects if c.effect in ("yaw_cable", "yaw_stopper")}
+        cur_win = model.window()
         for cand in pool:
-            if cand.key in taken or (cand.effect in taken):
+            if cand.key in taken or cand.effect in taken:
                 continue
-            p, _ = _fit_candidate(win, cand, base, est)
-            eff = cand.build(p)
-            yv = win.simulate([*base, eff], 1, val)[0]
+            if isinstance(cand, ParameterGroup):
+                if len(model.groups) >= max_groups:
+                    continue
+                trial, fit = _with(model, cand, est)
+                own = fit.x[len(model.free):]
+                yv = trial.y(val)
+                cov = _covariance(fit, est.size)[len(model.free):, len(model.free):]
+                beyond = bool(np.max(np.abs(own)) > PARAMETER_DETECTION_LOG and _wald_p(own, cov) < alpha)
+                p = {n: float(params.as_dict()[n] * math.exp(v)) for names, v in zip(cand.free, own) for n in names}
+                item = (cand, trial)
+            else:
+                if len(model.effects) >= max_effects:
+                    continue
+                p, _ = _fit_candidate(cur_win, cand, base, est)
+                eff = cand.build(p)
+                yv = cur_win.simulate([*base, eff], 1, val)[0]
+                beyond = _beyond_limits(p)
+                item = (cand, eff)
             cv = win.costs(yv[None], val)[0]
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
             _, p_val = _paired_test(d)
-            results.append((rel, p_val, cand, p, eff, cv, yv))
+            results.append((rel, p_val, beyond, item, p, cv))
             tested.append({"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
+                           **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
                            "parameters": {k: round(v, 6) for k, v in p.items()}, "relative_gain": round(rel, 4), "p_value": p_val})
             if progress:
                 print(f"  round {_round + 1}: {cand.key:28s} gain {100 * rel:6.1f} %  p = {p_val:.2g}", flush=True)
-        ok = [r for r in results if r[1] < alpha and r[0] >= min_gain and _beyond_limits(r[3])]
+        ok = [r for r in results if r[1] < alpha and r[0] >= min_gain and r[2]]
         if not ok:
             break
-        rel, p_val, cand, p, eff, cv, yv = max(ok, key=lambda r: r[0])
-        accepted.append((cand, p, eff))
+        rel, p_val, _, (cand, what), p, cv = max(ok, key=lambda r: r[0])
+        if isinstance(cand, ParameterGroup):
+            model = what
+        else:
+            model.effects.append((cand, p, what))
+            model.refit_parameters(est, effects=True)  # the grid's value refined, with every group, by least squares
+            cv = win.costs(model.y(val)[None], val)[0]
         current_val_cost = cv
         # the next round tries every other candidate on top of this one (one that the first effect's
         # error hid can rank low in this round)
-        pool = [r[2] for r in results if r[2] is not cand]
-    # the selected effects' parameters, refitted in turn given the others on every window (selection
-    # was made on the validation windows above; the final values use all the data)
-    every = np.arange(w)
-    for i, (cand, _p, _e) in enumerate(accepted):
-        others = [e for j, (_, _, e) in enumerate(accepted) if j != i]
-        p, _ = _fit_candidate(win, cand, others, every)
-        accepted[i] = (cand, p, cand.build(p))
-    effects = [e for _, _, e in accepted]
-    y_ext_val = win.simulate(effects, 1, val)[0] if effects else y_nom_val
+        pool = [r[3][0] for r in results if r[3][0] is not cand]
+    model = _eliminate(model, est, val, alpha, min_gain)
+    if parameters:
+        model = _swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
+                      est, val, alpha, min_gain)
+    model, cov, dropped = _final_refit(model, np.arange(w), alpha)
+    effects = model.effect_list
+    y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
     fit_extended = _fits(win, y_ext_val, val)
-    findings = []
-    for cand, p, eff in accepted:
-        others = [e for e in effects if e is not eff]
-        y_wo = win.simulate(others, 1, val)[0] if others else y_nom_val
-        fit_wo = _fits(win, y_wo, val)
-        cost_wo = win.costs(y_wo[None], val)[0]
-        cost_w = win.costs(y_ext_val[None], val)[0]
-        _, p_val = _paired_test(cost_wo - cost_w)
-        gain = {o: round(fit_extended[o] - fit_wo[o], 2) for o in OUTPUTS}
-        better = max(gain, key=gain.get)
-        pars = {k: {"value": round(v, 6), "unit": UNITS.get(k, "")} for k, v in p.items()}
-        findings.append(Finding(cand.effect, cand.channel, pars, gain,
-                                f"{cand.effect} on {cand.channel} ({', '.join(f'{k} = {v:.4g}' for k, v in p.items())}) raises the "
-                                f"validation fit of {better} by {gain[better]:.1f} points; lower error in "
-                                f"{int(np.sum(cost_wo > cost_w))} of {val.size} validation windows (p = {p_val:.1g})", p_val))
+    findings = [*_effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
+                *_group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
     findings.sort(key=lambda f: -max(f.gain.values()))
     if findings:
         verdict = "explained"
@@ -425,7 +692,213 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
               "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
     return Diagnosis(verdict, findings, {k: round(v, 2) for k, v in fit_nominal.items()},
                      {k: round(v, 2) for k, v in fit_extended.items()}, scheme, split, tested, "",
-                     noise, rms_nom, departures, time.monotonic() - started, effects, series)
+                     noise, rms_nom, departures, time.monotonic() - started, effects, series, model.params(), dropped)
+
+
+def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | None]:
+    """The model with one more group (its factors fitted with every accepted group and effect by least
+    squares) or effect (its grids, then everything by least squares) on ``est``."""
+    trial = model.copy()
+    if isinstance(cand, ParameterGroup):
+        fit = _lsq(model.win0, [], est, [*model.free, *cand.free], np.r_[model.x, np.zeros(len(cand.free))],
+                   slots=[(c, q) for c, q, _ in model.effects])
+        trial.groups.append(cand)
+        trial.logf = fit.log_factors()
+        trial.effects = [(c, q, c.build(q)) for (c, _q, _e), q in zip(model.effects, fit.effect_values)]
+        return trial, fit
+    p, _ = _fit_candidate(model.window(), cand, model.effect_list, est)
+    trial.effects.append((cand, p, cand.build(p)))
+    return trial, trial.refit_parameters(est, effects=True)
+
+
+def _axis(item: Any) -> str:
+    """The axis whose equation a group or effect acts in (the main rotor drives pitch, the tail yaw)."""
+    if item.effect == "cross_coupling" or item.channel in ("yaw", "tail"):
+        return "yaw"
+    return "pitch" if item.channel in ("pitch", "main") else "both"
+
+
+def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> _Model:
+    """Replace an accepted group or effect by a parameter group (or the cross reaction's gain) of the same
+    axis when the replacement, with what it leaves redundant taken out (backward elimination), is
+    simpler and as good on the validation windows (within 2 %, not significantly worse), or as simple and
+    better, or replaces an effect by a group that explains the data as well. An axis's
+    equation scaled as a whole moves the same (a stronger tail rotor is a lighter, less damped yaw with
+    a weaker cross reaction), so forward selection can take a combination of terms for what one wrong
+    group explains: the simpler account wins."""
+    def size(m: _Model) -> int:
+        return len(m.groups) + len(m.effects)
+
+    for _ in range(3):
+        cost_w = model.window().costs(model.y(val)[None], val)[0]
+        cost = float(cost_w.sum())
+        taken = {g.key for g in model.groups} | {c.key for c, _, _ in model.effects}
+        best = None
+        for item in [*model.groups, *(c for c, _, _ in model.effects)]:
+            rest = _without(model, item, est, refit=False)  # the replacement is fitted from the others' values
+            for cand in pool:
+                if cand.key in taken or _axis(cand) != _axis(item):
+                    continue
+                trial, _fit = _with(rest, cand, est)
+                c_w = trial.window().costs(trial.y(val)[None], val)[0]
+                if c_w.sum() > 1.1 * cost:
+                    continue
+                if size(model) > 1:  # what the replacement leaves redundant goes
+                    trial = _eliminate(trial, est, val, alpha, min_gain)
+                    c_w = trial.window().costs(trial.y(val)[None], val)[0]
+                d = c_w - cost_w
+                _, p_worse = _paired_test(d)
+                as_good = c_w.sum() <= 1.02 * cost and not p_worse < alpha  # explains the data as well (within 2 %)
+                # simpler and as good; or an effect that a parameter change explains as well (then it is not named)
+                simpler = as_good and (size(trial) < size(model) or (size(trial) == size(model) and isinstance(cand, ParameterGroup)
+                                                                     and not isinstance(item, ParameterGroup)))
+                better = size(trial) <= size(model) and c_w.sum() < 0.99 * cost
+                if (simpler or better) and (best is None or (size(trial), c_w.sum()) < best[0]):
+                    best = ((size(trial), float(c_w.sum())), trial)
+        if best is None:
+            break
+        model = best[1]
+    return model
+
+
+def _eliminate(model: _Model, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> _Model:
+    """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
+    well is taken out; the weakest first, until every one left is needed."""
+    while len(model.groups) + len(model.effects) > 1:
+        cost = model.window().costs(model.y(val)[None], val)[0]
+        worst = None
+        for item in [*model.groups, *(c for c, _, _ in model.effects)]:
+            m = _without(model, item, est)
+            d = m.window().costs(m.y(val)[None], val)[0] - cost
+            rel = float(d.sum() / max(cost.sum(), 1e-12))
+            _, p_val = _paired_test(d)
+            if not (p_val < alpha and rel >= min_gain) and (worst is None or rel < worst[0]):
+                worst = (rel, m)
+        if worst is None:
+            break
+        model = worst[1]
+    return model
+
+
+def _final_refit(model: _Model, every: np.ndarray, alpha: float) -> tuple[_Model, np.ndarray, list[str]]:
+    """Everything selected refitted together on every window (each effect's parameters by its grids,
+    then the groups' factors and the effects' continuous parameters in one least-squares fit); a group
+    whose factors are not significantly off the nominal values (window-clustered Wald test) is dropped
+    and the rest refitted."""
+    dropped: list[str] = []
+    cov = np.zeros((0, 0))
+    while True:
+        model.refit_parameters(every)
+        for i, (cand, _p, _e) in enumerate(model.effects):  # the grids first (whole-sample delays have no gradient)
+            others = [e for j, (_, _, e) in enumerate(model.effects) if j != i]
+            p, _ = _fit_candidate(model.window(), cand, others, every)
+            model.effects[i] = (cand, p, cand.build(p))
+        fit = model.refit_parameters(every, effects=True)
+        if not model.groups:
+            break
+        cov = _covariance(fit, every.size)
+        keep, j = [], 0
+        for g in model.groups:
+            k = len(g.free)
+            sl = slice(j, j + k)
+            j += k
+            x = fit.x[sl]
+            if np.max(np.abs(x)) > PARAMETER_DETECTION_LOG and _wald_p(x, cov[sl, sl]) < alpha:
+                keep.append(g)
+            else:
+                dropped.append(g.name)
+        if len(keep) == len(model.groups):
+            break
+        model.groups = keep
+        model.logf = {n: v for n, v in model.logf.items() if any(n in names for g in keep for names in g.free)}
+        cov = np.zeros((0, 0))
+        if not keep and not model.effects:
+            break
+    return model, cov, dropped
+
+
+def _gain(model_y_wo: np.ndarray, win: _Windows, val: np.ndarray, y_ext: np.ndarray,
+          fit_ext: dict[str, float]) -> tuple[dict[str, float], float, int]:
+    fit_wo = _fits(win, model_y_wo, val)
+    cost_wo = win.costs(model_y_wo[None], val)[0]
+    cost_w = win.costs(y_ext[None], val)[0]
+    _, p_val = _paired_test(cost_wo - cost_w)
+    return {o: round(fit_ext[o] - fit_wo[o], 2) for o in OUTPUTS}, p_val, int(np.sum(cost_wo > cost_w))
+
+
+def _effect_findings(model: _Model, val: np.ndarray, y_ext: np.ndarray, fit_ext: dict[str, float], y_nom: np.ndarray) -> list[Finding]:
+    out = []
+    win = model.win0
+    for cand, p, eff in model.effects:
+        m = model.copy()
+        m.effects = [t for t in m.effects if t[2] is not eff]
+        y_wo = m.y(val) if (m.effects or m.groups) else y_nom
+        gain, p_val, better_in = _gain(y_wo, win, val, y_ext, fit_ext)
+        better = max(gain, key=gain.get)
+        pars = {k: {"value": round(v, 6), "unit": UNITS.get(k, "")} for k, v in p.items()}
+        out.append(Finding(cand.effect, cand.channel, pars, gain,
+                           f"{cand.effect} on {cand.channel} ({', '.join(f'{k} = {v:.4g}' for k, v in p.items())}) raises the "
+                           f"validation fit of {better} by {gain[better]:.1f} points; lower error in "
+                           f"{better_in} of {val.size} validation windows (p = {p_val:.1g})", p_val))
+    return out
+
+
+def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.ndarray, fit_ext: dict[str, float],
+                    y_nom: np.ndarray, alpha: float) -> list[Finding]:
+    """One finding per accepted group; groups whose factors the data cannot tell apart (correlation of
+    the estimates above 0.9) are one finding that says so."""
+    if not model.groups:
+        return []
+    index, j = {}, 0
+    for g in model.groups:
+        index[g.name] = list(range(j, j + len(g.free)))
+        j += len(g.free)
+    sd = np.sqrt(np.maximum(np.diag(cov), 1e-30))
+    corr = cov / np.outer(sd, sd)
+    x = model.x
+
+    def alone(g: ParameterGroup) -> bool:  # the group's own factors off the nominal ones, whatever the others are
+        i = index[g.name]
+        return _wald_p(x[i], cov[np.ix_(i, i)]) < alpha
+
+    def confused(a: ParameterGroup, b: ParameterGroup) -> bool:
+        return np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])])) > 0.9 and not (alone(a) and alone(b))
+
+    clusters: list[list[ParameterGroup]] = []
+    for g in model.groups:
+        home = next((c for c in clusters if any(confused(g, o) for o in c)), None)
+        if home is None:
+            clusters.append([g])
+        else:
+            home.append(g)
+    base = model.win0.params.as_dict()
+    out = []
+    for cluster in clusters:
+        m = model.copy()
+        names = {n for g in cluster for names in g.free for n in names}
+        m.groups = [g for g in m.groups if g not in cluster]
+        m.logf = {k: v for k, v in m.logf.items() if k not in names}
+        y_wo = m.y(val) if (m.effects or m.groups) else y_nom
+        gain, p_val, better_in = _gain(y_wo, model.win0, val, y_ext, fit_ext)
+        pars = {}
+        for g in cluster:
+            for i, tup in zip(index[g.name], g.free):
+                for n in tup:
+                    ci = _ci95(base[n], x[i], sd[i])
+                    pars[n] = {"value": float(f"{base[n] * math.exp(x[i]):.6g}"), "nominal": base[n],
+                               "ci95": [float(f"{v:.6g}") for v in ci] if ci else None, "unit": PARAMETER_UNITS[n]}
+        better = max(gain, key=gain.get)
+        change = ", ".join(f"{n} {v['value']:.4g} (nominal {v['nominal']:.4g}, 95 % "
+                           + (f"{v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v["ci95"] else "not bounded by the data)")
+                           for n, v in pars.items())
+        what = " and ".join(g.name.replace("_", " ") for g in cluster)
+        text = f"{what}: {change} raises the validation fit of {better} by {gain[better]:.1f} points; lower error in " \
+               f"{better_in} of {val.size} validation windows (p = {p_val:.1g})"
+        if len(cluster) > 1:
+            r = max(float(np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])]))) for a in cluster for b in cluster if a is not b)
+            text += f"; the data cannot tell these groups apart (correlation of the estimates {r:.2f}): one finding"
+        out.append(Finding("parameter", cluster[0].channel, pars, gain, text, p_val, group="+".join(g.name for g in cluster)))
+    return out
 
 
 def _beyond_limits(p: dict[str, float]) -> bool:
@@ -470,43 +943,86 @@ def _departures(win: _Windows, y_nom: np.ndarray, windows: np.ndarray, noise: di
     return out[:8]
 
 
-def calibrate(ds: Dataset, params: ModelParams | None = None, *, window_s: float = 5.0, sweeps: int = 2,
-              names: tuple[str, ...] = CALIBRATED, lock_pitch: bool = False, lock_yaw: bool = False,
-              progress: bool = False) -> tuple[ModelParams, dict[str, Any]]:
-    """Grey-box calibration of the nominal parameters to a rig: coordinate-wise search of each of
-    ``names`` (factors 1/10..10 of its value, then finer) on the windowed simulation error of the
-    estimation windows; returns the calibrated set and a record of the fits before and after."""
+def calibrate(ds: Dataset, params: ModelParams | None = None, *, window_s: float = 5.0, names: tuple[str, ...] = CALIBRATED,
+              starts: int = 4, bound_factor: float = 100.0, seed: int = 0, whole: bool = False, lock_pitch: bool = False,
+              lock_yaw: bool = False, progress: bool = False) -> tuple[ModelParams, dict[str, Any]]:
+    """Grey-box calibration of the nominal parameters to a rig: every parameter of ``names`` at once, by
+    least squares on the windowed simulation error of the estimation windows (log factors within
+    1/``bound_factor``..``bound_factor``; the sign of ``kc`` tried both ways), from ``starts`` starting
+    points; returns the calibrated set and a record (fits before and after, 95 % intervals, values at a
+    bound). A calibration that does not lower the error keeps the given parameters and says so.
+    With ``whole``, the error is that of one simulation over the whole record from its first state
+    (an open-loop record; no validation windows and no intervals then)."""
     params = params or default_params()
-    win = _Windows(ds, params, window_s, lock_pitch, lock_yaw)
+    if whole:
+        win = _Windows(ds, params, 0.0, lock_pitch, lock_yaw, starts=np.array([0]), length=ds.t.size)
+        est = val = np.array([0])
+    else:
+        win = _Windows(ds, params, window_s, lock_pitch, lock_yaw)
+        est, val = np.arange(0, win.starts.size, 2), np.arange(1, win.starts.size, 2)
     w = win.starts.size
-    est, val = np.arange(0, w, 2), np.arange(1, w, 2)
-    if est.size < 3:
+    if est.size < 3 and not whole:
         raise ValueError(f"{ds.report.source}: too short to calibrate ({w} windows of {window_s:g} s)")
-    values = dict(params.as_dict())
-
-    def cost(name: str, candidates: np.ndarray) -> np.ndarray:
-        over = {k: np.full(candidates.size, values[k]) for k in names}
-        over[name] = candidates
-        return win.costs(win.simulate([], candidates.size, est, overrides=over), est).sum(axis=1)
-
-    before = _fits(win, win.simulate([], 1, val)[0], val)
-    for sweep in range(sweeps):
-        for name in names:
-            v0 = values[name]
-            factors = np.geomspace(0.1, 10.0, 15)
-            for _round in range(3):
-                cand = v0 * (np.r_[factors, -factors] if name in SIGNED and _round == 0 and sweep == 0 else factors)
-                c = cost(name, cand)
-                i = int(np.argmin(c))
-                v0 = float(cand[i])
-                span = factors[1] / factors[0]
-                factors = np.geomspace(1 / span, span, 7)
-            values[name] = v0
+    base = params.as_dict()
+    free = [(n,) for n in names if base[n] != 0.0]
+    rng = np.random.default_rng(seed)
+    bound = math.log(bound_factor)
+    before_cost = float(win.costs(win.simulate([], 1, est), est).sum())
+    runs = []
+    for sign in ([1.0, -1.0] if any(n in SIGNED for (n,) in free) else [1.0]):
+        p_s = params.replace(**{n: -base[n] for (n,) in free if n in SIGNED}) if sign < 0 else params
+        win_s = win if sign > 0 else _Windows(ds, p_s, window_s, lock_pitch, lock_yaw, starts=win.starts, length=win.L)
+        for s in range(starts):
+            x0 = np.zeros(len(free)) if s == 0 else rng.uniform(-1.0, 1.0, len(free))
+            fit = _lsq(win_s, [], est, free, x0, bound=bound, max_nfev=60)
+            runs.append((fit.cost, sign, s, fit, p_s))
             if progress:
-                print(f"  calibration sweep {sweep + 1}: {name} = {v0:.5g}", flush=True)
+                print(f"  calibration start {len(runs)} (kc sign {'+' if sign > 0 else '-'}, {'nominal' if s == 0 else 'random'}): "
+                      f"cost {fit.cost:.4g} (nominal {before_cost:.4g})", flush=True)
+    cost, sign, _s, fit, p_s = min(runs, key=lambda r: r[0])
+    diverged = not cost < before_cost
+    start_values = p_s.as_dict()
+    values = dict(base) if diverged else {**start_values, **{n: start_values[n] * math.exp(v) for n, v in fit.log_factors().items()}}
     calibrated = params_from_mapping(values, source=f"calibrated to {ds.report.source}")
-    win_c = _Windows(ds, calibrated, window_s, lock_pitch, lock_yaw, starts=win.starts)
+    cov = _covariance(fit, est.size)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    win_c = _Windows(ds, calibrated, window_s, lock_pitch, lock_yaw, starts=win.starts, length=win.L)
+    before = _fits(win, win.simulate([], 1, val)[0], val)
     after = _fits(win_c, win_c.simulate([], 1, val)[0], val)
-    record = {"parameters": {k: {"nominal": params.as_dict()[k], "calibrated": values[k]} for k in names},
+    at_bound = [n for (n,), b in zip(free, fit.at_bound) if b]
+    parameters = {}
+    for i, (n,) in enumerate(free):
+        v0 = start_values[n]
+        parameters[n] = {"nominal": base[n], "calibrated": values[n], "unit": PARAMETER_UNITS[n],
+                         "ci95": _ci95(v0, fit.x[i], sd[i]) if not (diverged or whole) else None,
+                         "at_bound": n in at_bound}
+    status = "diverged" if diverged else ("at_bound" if at_bound else "converged")
+    message = {"diverged": "the least-squares fit did not lower the error of the given parameters: they are kept",
+               "at_bound": f"{', '.join(at_bound)} ended at a bound of the search (x/÷ {bound_factor:g}): the model's structure "
+                           "may not be the rig's, and these values are not physical estimates",
+               "converged": "every parameter inside its bounds"}[status]
+    where = "one simulation of the whole record" if whole else "the estimation windows"
+    record = {"method": f"least squares (scipy.optimize.least_squares, trf) on {where}, all {len(free)} "
+                        f"parameters at once, {len(runs)} starts", "status": status, "message": message,
+              "parameters": parameters, "cost_nominal": before_cost, "cost_calibrated": cost, "at_bound": at_bound,
+              "starts": [{"kc_sign": r[1], "start": r[2], "cost": r[0]} for r in runs],
               "fit_before": {k: round(v, 2) for k, v in before.items()}, "fit_after": {k: round(v, 2) for k, v in after.items()}}
     return calibrated, record
+
+
+def _ci95(value: float, log_factor: float, sd: float) -> list[float] | None:
+    """The 95 % interval of ``value * exp(log_factor)`` from the standard deviation of the log factor;
+    None when the data do not bound it (beyond a factor of 1e4 either way)."""
+    half = float(stats.norm.ppf(0.975)) * sd
+    if not math.isfinite(half) or half > math.log(1e4):
+        return None
+    return [value * math.exp(log_factor - half), value * math.exp(log_factor + half)]
+
+
+def pure_simulation_rms(ds: Dataset, params: ModelParams | None = None, effects: list[Effect] | None = None, *,
+                        lock_pitch: bool = False, lock_yaw: bool = False) -> dict[str, float]:
+    """RMS error (rad) of one simulation over the whole record from its first measured state (no
+    windows): what a model predicts of an experiment it is only given the inputs of."""
+    win = _Windows(ds, params or default_params(), 0.0, lock_pitch, lock_yaw, starts=np.array([0]), length=ds.t.size)
+    y = win.simulate(list(effects or []), 1, np.array([0]))[0, 0]
+    return {name: float(np.sqrt(np.mean((ds.y[:, i] - y[:, i]) ** 2))) for i, name in enumerate(OUTPUTS)}

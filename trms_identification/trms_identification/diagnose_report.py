@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from trms_identification.datasets import Dataset, DatasetError, load
-from trms_identification.diagnose import OUTPUTS, Diagnosis, calibrate, diagnose
+from trms_identification.diagnose import OUTPUTS, Diagnosis, calibrate, diagnose, pure_simulation_rms
 from trms_sim.effects import effects_spec
 from trms_sim.errors import ParameterFileError
 from trms_sim.params import ModelConfig, dump_config, load_config
@@ -48,7 +48,7 @@ def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) 
     out = {
         "source": source,
         "verdict": d.verdict,
-        "findings": [{k: v for k, v in asdict(f).items()} for f in d.findings],
+        "findings": [{k: v for k, v in asdict(f).items() if k != "group" or v} for f in d.findings],
         "fit": {"nominal": d.fit_nominal, "extended": d.fit_extended},
         "simulation_scheme": d.scheme,
         "data_split": d.split,
@@ -56,6 +56,7 @@ def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) 
         "nominal_validation_rms_rad": {k: round(v, 6) for k, v in d.rms_nominal_rad.items()},
         "departures": d.departures,
         "tested": d.tested,
+        "dropped_at_final_refit": d.dropped,
         "elapsed_s": round(d.elapsed_s, 2),
     }
     if d.reason:
@@ -107,16 +108,24 @@ def _markdown(rep: dict[str, Any]) -> str:
              "", f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
     if "calibration" in rep:
         c = rep["calibration"]
-        lines += ["## Calibration of the nominal model", "", f"Validation fit before {c['fit_before']}, after {c['fit_after']}.", "",
-                  "| parameter | nominal | calibrated |", "|---|---|---|"]
-        lines += [f"| {k} | {v['nominal']:.4g} | {v['calibrated']:.4g} |" for k, v in c["parameters"].items()] + [""]
+        lines += ["## Calibration of the nominal model", "", f"{c['method']}: **{c['status']}** ({c['message']}). "
+                  f"Validation fit before {c['fit_before']}, after {c['fit_after']}.", "",
+                  "| parameter | nominal | calibrated | 95 % interval | at a bound |", "|---|---|---|---|---|"]
+        lines += [f"| {k} | {v['nominal']:.4g} | {v['calibrated']:.4g} | "
+                  + (f"{v['ci95'][0]:.4g} .. {v['ci95'][1]:.4g}" if v.get("ci95") else "-") + f" | {'yes' if v['at_bound'] else ''} |"
+                  for k, v in c["parameters"].items()] + [""]
+    if "pure_simulation_rms_rad" in rep:
+        ps = rep["pure_simulation_rms_rad"]
+        lines += ["## One simulation over the whole record (no windows)", "", "| model | pitch RMS rad | yaw RMS rad |", "|---|---|---|"]
+        lines += [f"| {k} | {v['pitch']:.4g} | {v['yaw']:.4g} |" for k, v in ps.items()] + [""]
     if rep["fit"]["nominal"]:
         lines += ["## Fit (validation, MATLAB compare, %)", "", "| output | nominal | extended |", "|---|---|---|"]
         lines += [f"| {o} | {rep['fit']['nominal'][o]:.2f} | {rep['fit']['extended'][o]:.2f} |" for o in rep["fit"]["nominal"]] + [""]
     if rep["findings"]:
         lines += ["## Findings (by gain)", "", "| effect | channel | parameters | gain (fit points) | evidence |", "|---|---|---|---|---|"]
         for f in rep["findings"]:
-            pars = ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" for k, v in f["parameters"].items())
+            pars = ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}.."
+                             f"{v['ci95'][1]:.4g})" if v.get("ci95") else "") for k, v in f["parameters"].items())
             gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
             lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
         lines.append("")
@@ -134,10 +143,11 @@ def write_report(d: Diagnosis, out: Path, source: str, base: ModelConfig, extra:
     out.mkdir(parents=True, exist_ok=True)
     rep = report_dict(d, source, extra)
     rep["plots"] = _plots(d, out)
-    if d.effects:
+    if d.effects or (d.params is not None and d.params != base.params):
         spec = dict(base.effects)
         spec.update(effects_spec(d.effects))
-        ext = ModelConfig(params=base.params, effects=spec, name=f"{base.name or 'model'}_extended", source=str(out / "extended.yaml"))
+        ext = ModelConfig(params=d.params or base.params, effects=spec, name=f"{base.name or 'model'}_extended",
+                          source=str(out / "extended.yaml"))
         dump_config(ext, out / "extended.yaml")
         rep["extended_parameter_file"] = str(out / "extended.yaml")
     (out / "report.json").write_text(json.dumps(rep, indent=2, default=float))
@@ -155,8 +165,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--input-limit", type=float, default=None, help="the rig's amplifier limit, V: logged commands beyond it are "
                     "clipped to it before scaling")
     ap.add_argument("--calibrate", action="store_true", help="first fit the nominal parameters to the rig (grey-box)")
+    ap.add_argument("--calibrate-on", choices=("windows", "whole"), default="windows",
+                    help="what the calibration fits: the estimation windows (default) or one simulation of the whole "
+                    "record (an open-loop record)")
     ap.add_argument("--window", type=float, default=5.0, help="simulation window, s (default 5)")
     ap.add_argument("--from", dest="t_from", type=float, default=None, help="use the record from this time on, s")
+    ap.add_argument("--no-parameters", action="store_true", help="test only the vocabulary's effects, not wrong parameter groups")
+    ap.add_argument("--whole", action="store_true", help="also simulate the whole record at once (open-loop records) and report "
+                    "its RMS error for the given, calibrated and extended models")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     try:
@@ -170,10 +186,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trms-diagnose: {exc}", file=sys.stderr)
         return 2
     extra: dict[str, Any] = {"input_scale": args.input_scale, "input_limit_v": args.input_limit, "data": ds.report.summary()}
-    params = base.params
+    params = given = base.params
     if args.calibrate:
         try:
-            params, record = calibrate(ds, params, window_s=args.window, progress=not args.quiet)
+            params, record = calibrate(ds, params, window_s=args.window, whole=args.calibrate_on == "whole",
+                                       progress=not args.quiet)
         except ValueError as exc:
             print(f"trms-diagnose: {exc}", file=sys.stderr)
             return 2
@@ -181,15 +198,26 @@ def main(argv: list[str] | None = None) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         dump_config(base, args.out / "calibrated.yaml")
         extra["calibration"] = record
-    d = diagnose(ds, params=params, window_s=args.window, progress=not args.quiet)
+    d = diagnose(ds, params=params, window_s=args.window, parameters=not args.no_parameters, progress=not args.quiet)
+    if args.whole:
+        extra["pure_simulation_rms_rad"] = {"given": pure_simulation_rms(ds, given),
+                                            **({"calibrated": pure_simulation_rms(ds, params)} if args.calibrate else {}),
+                                            "extended": pure_simulation_rms(ds, d.params, d.effects)}
     rep = write_report(d, args.out, str(args.data), base, extra)
     print(f"verdict: {d.verdict}" + (f" ({d.reason})" if d.reason else ""))
+    if args.calibrate:
+        print(f"  calibration: {record['status']} ({record['message']}); validation fit {record['fit_before']} -> {record['fit_after']}")
     for f in d.findings:
-        print(f"  {f.effect} on {f.channel}: " + ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" for k, v in f.parameters.items())
-              + f"; gain {f.gain}")
+        print(f"  {f.effect} on {f.channel}" + (f" ({f.group})" if f.group else "") + ": "
+              + ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}.."
+                                                                    f"{v['ci95'][1]:.4g})" if v.get("ci95") else "")
+                          for k, v in f.parameters.items()) + f"; gain {f.gain}")
+    if args.whole:
+        print(f"  whole-record simulation RMS (rad): {extra['pure_simulation_rms_rad']}")
     if d.fit_nominal:
         print(f"  validation fit: nominal {d.fit_nominal}, extended {d.fit_extended}")
-    print(f"  report: {args.out / 'report.md'}" + (f"; extended model: {rep['extended_parameter_file']}" if d.effects else ""))
+    print(f"  report: {args.out / 'report.md'}" + (f"; extended model: {rep['extended_parameter_file']}"
+                                                    if "extended_parameter_file" in rep else ""))
     return 0
 
 
