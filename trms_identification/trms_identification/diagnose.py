@@ -414,17 +414,16 @@ def _fits(win: _Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]
 
 @dataclass
 class _Fit:
-    """A least-squares fit of log factors on parameters: the solution, the residuals there and their Jacobian."""
+    """A least-squares fit of log factors on parameters (and of effects' parameters): the solution, the
+    residuals there and their Jacobian (columns: the factors, then the effects' parameters)."""
 
     free: list[tuple[str, ...]]
-    x: np.ndarray
+    x: np.ndarray  # the log factors
     fun: np.ndarray
     jac: np.ndarray
     cost: float
     at_bound: list[bool]
-    success: bool
     effect_values: list[dict[str, float]] = field(default_factory=list)  # the refitted parameters of the effect slots
-    jac_all: np.ndarray | None = None  # the Jacobian over the groups' factors and the effects' parameters
 
     def log_factors(self) -> dict[str, float]:
         return {n: float(v) for names, v in zip(self.free, self.x) for n in names}
@@ -488,14 +487,15 @@ def _lsq(win: _Windows, effects: list[Effect], windows: np.ndarray, free: list[t
     for (_c, p), ns in zip(slots, names):
         fitted.append({**p, **{n: float(res.x[j + i]) for i, n in enumerate(ns)}})
         j += len(ns)
-    return _Fit(list(free), res.x[:k], res.fun, np.asarray(J)[:, :k], float(np.sum(res.fun ** 2)),
-                [bool(abs(v) > 0.99 * bound) for v in res.x[:k]], bool(res.success), fitted, np.asarray(J))
+    return _Fit(list(free), res.x[:k], res.fun, np.asarray(J), float(np.sum(res.fun ** 2)),
+                [bool(abs(v) > 0.99 * bound) for v in res.x[:k]], fitted)
 
 
 def _covariance(fit: _Fit, n_windows: int) -> np.ndarray:
-    """Window-clustered (sandwich) covariance of the log factors: residuals are correlated within a
-    window (output error), the windows are the independent units."""
-    jac = fit.jac if fit.jac_all is None else fit.jac_all  # effects' parameters too: the groups' block then counts them
+    """Window-clustered (sandwich) covariance of the log factors (with the effects' parameters fitted
+    beside them counted): residuals are correlated within a window (output error), the windows are the
+    independent units."""
+    jac = fit.jac
     k = jac.shape[1]
     J = jac.reshape(n_windows, -1, k)
     r = fit.fun.reshape(n_windows, -1)
@@ -544,9 +544,10 @@ class _Model:
         """The windowed simulation at the current parameters (same windows as the base)."""
         if not self.logf:
             return self.win0
-        if self._win.params is self.win0.params or self._win.params != self.params():
+        params = self.params()
+        if self._win.params != params:
             w0 = self.win0
-            self._win = _Windows(w0.ds, self.params(), w0.L * w0.ds.dt, w0.lock_pitch, w0.lock_yaw, starts=w0.starts)
+            self._win = _Windows(w0.ds, params, 0.0, w0.lock_pitch, w0.lock_yaw, starts=w0.starts, length=w0.L)
         return self._win
 
     def copy(self) -> _Model:
