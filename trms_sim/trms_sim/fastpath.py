@@ -1,9 +1,12 @@
-"""Compiled batch kernel for the nominal model (Numba), used by :func:`trms_sim.simulate_batch`.
+"""Compiled batch kernel for the model (Numba), used by :func:`trms_sim.simulate_batch`.
 
 The kernel compiles the very same equation function as the Python and NumPy paths
 (:func:`trms_sim.model._equations`), with :mod:`math` bound for its globals, and runs RK4 over
-every experiment of a batch in machine code. Effects are Python objects and take the NumPy path.
-Compiled code is cached beside this file, so only the first process pays the compile time.
+every experiment of a batch in machine code. The effects that act inside the equations (thrust
+asymmetry and drift, yaw cable and stop) come in as a table of their terms, one row per experiment
+(:func:`effect_table`, from each effect's :meth:`~trms_sim.effects.Effect.kernel_terms`); an effect
+without kernel terms takes the NumPy path. Compiled code is cached beside this file, so only the
+first process pays the compile time.
 """
 
 from __future__ import annotations
@@ -55,7 +58,23 @@ def _build():
         return g1, g2, m_yaw
 
     @numba.njit(cache=True)
-    def kernel_fx(X0, U, C, E, dt, t0, substeps, out):  # pragma: no cover - compiled
+    def stage_fx(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with the effects' terms
+        g1, g2, m_yaw = terms(x, t, e)
+        return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
+
+    @numba.njit(cache=True)
+    def stage_nominal(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the nominal equations
+        return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
+
+    return _rk4_kernel(stage_nominal, "kernel_nominal"), _rk4_kernel(stage_fx, "kernel_effects")
+
+
+def _rk4_kernel(stage, name: str):
+    """The RK4 loop over a batch around one ``stage`` (the equations at a state and time), compiled
+    for that stage: one loop written once, a kernel each without a run-time branch (``name`` keeps
+    their cached machine code apart)."""
+
+    def kernel(X0, U, C, E, dt, t0, substeps, out):  # pragma: no cover - compiled
         nb, n = U.shape[0], U.shape[1]
         h = dt / substeps
         hh = 0.5 * h
@@ -77,23 +96,19 @@ def _build():
                 u2 = U[b, k, 1]
                 for s in range(substeps):
                     ts = t0 + k * dt + s * h
-                    g1, g2, my = terms(x, ts, e)
-                    d = eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, my)
+                    d = stage(x, ts, c, e, u1, u2)
                     for i in range(7):
                         k1[i] = d[i]
                         y[i] = x[i] + hh * d[i]
-                    g1, g2, my = terms(y, ts + hh, e)
-                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, g1, g2, 0.0, my)
+                    d = stage(y, ts + hh, c, e, u1, u2)
                     for i in range(7):
                         k2[i] = d[i]
                         y[i] = x[i] + hh * d[i]
-                    g1, g2, my = terms(y, ts + hh, e)
-                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, g1, g2, 0.0, my)
+                    d = stage(y, ts + hh, c, e, u1, u2)
                     for i in range(7):
                         k3[i] = d[i]
                         y[i] = x[i] + h * d[i]
-                    g1, g2, my = terms(y, ts + h, e)
-                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, g1, g2, 0.0, my)
+                    d = stage(y, ts + h, c, e, u1, u2)
                     for i in range(7):
                         k4[i] = d[i]
                         x[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -101,48 +116,8 @@ def _build():
                     out[b, k + 1, i] = x[i]
         return out
 
-    @numba.njit(cache=True)
-    def kernel(X0, U, C, dt, substeps, out):  # pragma: no cover - compiled
-        nb, n = U.shape[0], U.shape[1]
-        h = dt / substeps
-        hh = 0.5 * h
-        h6 = h / 6.0
-        x = np.empty(7)
-        y = np.empty(7)
-        k1 = np.empty(7)
-        k2 = np.empty(7)
-        k3 = np.empty(7)
-        k4 = np.empty(7)
-        for b in range(nb):
-            c = C[b]
-            for i in range(7):
-                x[i] = X0[b, i]
-                out[b, 0, i] = x[i]
-            for k in range(n):
-                u1 = U[b, k, 0]
-                u2 = U[b, k, 1]
-                for _ in range(substeps):
-                    d = eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-                    for i in range(7):
-                        k1[i] = d[i]
-                        y[i] = x[i] + hh * d[i]
-                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-                    for i in range(7):
-                        k2[i] = d[i]
-                        y[i] = x[i] + hh * d[i]
-                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-                    for i in range(7):
-                        k3[i] = d[i]
-                        y[i] = x[i] + h * d[i]
-                    d = eq(y[0], y[1], y[2], y[3], y[4], y[5], y[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-                    for i in range(7):
-                        k4[i] = d[i]
-                        x[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-                for i in range(7):
-                    out[b, k + 1, i] = x[i]
-        return out
-
-    return kernel, kernel_fx
+    kernel.__name__ = kernel.__qualname__ = name
+    return numba.njit(cache=True)(kernel)
 
 
 def effect_table(effects, b: int) -> np.ndarray | None:
@@ -163,15 +138,17 @@ def effect_table(effects, b: int) -> np.ndarray | None:
     return np.stack([table[k] for k in EFFECT_COLUMNS], axis=1)
 
 
-def batch_effects(X0: np.ndarray, U: np.ndarray, C: np.ndarray, E: np.ndarray, dt: float, t0: float, substeps: int) -> np.ndarray:
+def batch_effects(X0: np.ndarray, U: np.ndarray, C: np.ndarray, E: np.ndarray | None, dt: float, t0: float,
+                  substeps: int) -> np.ndarray:
     """As :func:`batch_nominal`, with the effects' terms of the table E (B, len(EFFECT_COLUMNS)) from
-    :func:`effect_table`, at plant times from t0 (s)."""
+    :func:`effect_table` (None: none), at plant times from t0 (s)."""
     global _kernel
     if _kernel is None:
         _kernel = _build()
     out = np.empty((U.shape[0], U.shape[1] + 1, 7))
-    return _kernel[1](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float),
-                      np.ascontiguousarray(E, dtype=float), float(dt), float(t0), int(substeps), out)
+    table = np.zeros((U.shape[0], len(EFFECT_COLUMNS))) if E is None else np.ascontiguousarray(E, dtype=float)
+    return _kernel[E is not None](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float), table,
+                                  float(dt), float(t0), int(substeps), out)
 
 
 def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, substeps: int) -> np.ndarray:
@@ -179,12 +156,7 @@ def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, subst
 
     Returns the states at the sample times, shape (B, N+1, 7).
     """
-    global _kernel
-    if _kernel is None:
-        _kernel = _build()
-    out = np.empty((U.shape[0], U.shape[1] + 1, 7))
-    return _kernel[0](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float),
-                      float(dt), int(substeps), out)
+    return batch_effects(X0, U, C, None, dt, 0.0, substeps)
 
 
 def _play(v: np.ndarray, half: np.ndarray) -> np.ndarray:
