@@ -7,7 +7,7 @@ import sys
 
 CORE_MODULES = [
     "trms_sim", "trms_sim.model", "trms_sim.params", "trms_sim.effects", "trms_sim.integrate",
-    "trms_sim.plant", "trms_sim.figures", "trms_sim.fastpath", "trms_control", "trms_identification",
+    "trms_sim.plant", "trms_sim.figures", "trms_sim.fastpath", "trms_sim.first_principles", "trms_control", "trms_identification",
 ]
 
 
