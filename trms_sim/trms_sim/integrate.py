@@ -17,7 +17,7 @@ import numpy as np
 from . import fastpath
 from .effects import Effect
 from .errors import SimulationInputError
-from .model import N_STATES, PITCH, YAW, clip_voltage, coefficients, make_derivative
+from .model import N_STATES, PITCH, YAW, clip_voltage, coefficients, cross_gain, make_derivative
 from .params import ModelParams
 
 __all__ = ["Trajectory", "BatchTrajectory", "advance", "advance_batch", "simulate", "simulate_batch"]
@@ -248,6 +248,12 @@ def simulate_batch(
     u = clip_voltage(np.broadcast_to(u, (b, *u.shape[-2:])) if u.ndim == 2 else u)
     n = u.shape[1]
     X0 = _initial_state(x0, lock_pitch, lock_yaw, b)
+    in_fx = [e for e in effects if type(e).input_stage is not Effect.input_stage]
+    applied = u
+    for e in in_fx:  # the input stages over the whole record, before the integration
+        applied = e.input_series(np.broadcast_to(applied, (b, n, 2)), t0 + dt * np.arange(n))
+    if in_fx:
+        applied = np.ascontiguousarray(np.broadcast_to(applied, (b, n, 2)))
     table = fastpath.effect_table(effects, b) if effects else None
     use_numba = backend == "numba" or (backend == "auto" and (not effects or table is not None) and fastpath.available())
     if use_numba:
@@ -255,40 +261,20 @@ def simulate_batch(
             names = ", ".join(repr(e.name) for e in effects if e.kernel_terms() is None) or "two effects on one term"
             raise SimulationInputError(f"the numba backend runs the nominal model only, with the effects that give their kernel "
                                        f"terms (not {names}); use backend='numpy'")
-        cross = 1.0
-        for e in effects:
-            g = e.cross_gain()
-            if g is not None:
-                cross = cross * np.asarray(g, dtype=float)
-        in_fx = _input_effects(effects)
-        if in_fx:
-            for e in in_fx:
-                u = e.input_series(np.broadcast_to(u, (b, n, 2)), t0 + dt * np.arange(n))
-            u = np.ascontiguousarray(np.broadcast_to(u, (b, n, 2)))
-        c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross)
+        c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross_gain(effects))
         C = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (b,)) for v in c], axis=1)
         if table is None or not np.any(table != fastpath.effect_table([], b)):
-            x = fastpath.batch_nominal(X0, u, C, dt, substeps)
+            x = fastpath.batch_nominal(X0, applied, C, dt, substeps)
         else:
-            x = fastpath.batch_effects(X0, u, C, table, dt, t0, substeps)
-        return BatchTrajectory(t0 + dt * np.arange(n + 1), x, u, _output_stage(effects, x))
+            x = fastpath.batch_effects(X0, applied, C, table, dt, t0, substeps)
+        return BatchTrajectory(t0 + dt * np.arange(n + 1), x, applied, _output_stage(effects, x))
     f = make_derivative(params, effects=effects, lock_pitch=lock_pitch, lock_yaw=lock_yaw, vectorised=True)
-    in_fx = _input_effects(effects)
     X = X0.T.copy()  # (7, B)
     out = np.empty((n + 1, N_STATES, b))
     out[0] = X
-    applied = np.array(u) if in_fx else u
-    uT = np.ascontiguousarray(u.transpose(1, 2, 0))  # (N, 2, B)
+    uT = np.ascontiguousarray(applied.transpose(1, 2, 0))  # (N, 2, B)
     for k in range(n):
-        t = t0 + k * dt
-        u1, u2 = uT[k]
-        if in_fx:
-            uk = np.stack([u1, u2], axis=-1)
-            for e in in_fx:
-                uk = e.input_stage(uk, t)
-            applied[:, k] = uk
-            u1, u2 = uk[:, 0], uk[:, 1]
-        X = advance_batch(f, X, u1, u2, t, dt, substeps)
+        X = advance_batch(f, X, uT[k, 0], uT[k, 1], t0 + k * dt, dt, substeps)
         out[k + 1] = X
     x = out.transpose(2, 0, 1)
-    return BatchTrajectory(t0 + dt * np.arange(n + 1), x, np.asarray(applied), _output_stage(effects, x))
+    return BatchTrajectory(t0 + dt * np.arange(n + 1), x, applied, _output_stage(effects, x))

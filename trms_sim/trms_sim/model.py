@@ -28,6 +28,7 @@ __all__ = [
     "Derivative",
     "make_derivative",
     "coefficients",
+    "cross_gain",
     "N_COEFFICIENTS",
     "param_values",
     "rhs",
@@ -132,6 +133,16 @@ def coefficients(
     )
 
 
+def cross_gain(effects: Sequence[Effect]) -> Any:
+    """The product of the effects' factors on the cross-reaction torque (1 for none; an array for a batch)."""
+    cross: Any = 1.0
+    for e in effects:
+        g = e.cross_gain()
+        if g is not None:
+            cross = cross * np.asarray(g, dtype=float) if np.ndim(g) else cross * g
+    return cross
+
+
 def make_derivative(
     params: ModelParams | Mapping[str, Any] | Sequence[ModelParams] | None = None,
     *,
@@ -156,12 +167,7 @@ def make_derivative(
     vectorised
         Use NumPy functions (for arrays) instead of :mod:`math` (for floats).
     """
-    cross = 1.0
-    for e in effects:
-        g = e.cross_gain()
-        if g is not None:
-            cross = cross * g
-    c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross)
+    c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross_gain(effects))
     eq = _equations_numpy if vectorised else _equations_math
     sign = np.sign if vectorised else _sign_scalar
     gain_effects = [e for e in effects if type(e).rotor_gains is not Effect.rotor_gains]
