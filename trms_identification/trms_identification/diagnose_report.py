@@ -103,6 +103,13 @@ def _plots(d: Diagnosis, out: Path) -> list[str]:
     return names
 
 
+def _parameters_text(parameters: dict[str, dict[str, Any]]) -> str:
+    """A finding's parameters in one line: value and unit, and for a wrong parameter its nominal value and 95 % interval."""
+    return ", ".join(f"{k} = {v['value']:.4g} {v['unit']}"
+                     + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v.get("ci95") else "")
+                     for k, v in parameters.items())
+
+
 def _markdown(rep: dict[str, Any]) -> str:
     lines = [f"# Diagnosis of {rep['source']}", "", f"**Verdict: {rep['verdict']}**" + (f" ({rep['reason']})" if rep.get("reason") else ""),
              "", f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
@@ -124,8 +131,7 @@ def _markdown(rep: dict[str, Any]) -> str:
     if rep["findings"]:
         lines += ["## Findings (by gain)", "", "| effect | channel | parameters | gain (fit points) | evidence |", "|---|---|---|---|---|"]
         for f in rep["findings"]:
-            pars = ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}.."
-                             f"{v['ci95'][1]:.4g})" if v.get("ci95") else "") for k, v in f["parameters"].items())
+            pars = _parameters_text(f["parameters"])
             gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
             lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
         lines.append("")
@@ -209,9 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  calibration: {record['status']} ({record['message']}); validation fit {record['fit_before']} -> {record['fit_after']}")
     for f in d.findings:
         print(f"  {f.effect} on {f.channel}" + (f" ({f.group})" if f.group else "") + ": "
-              + ", ".join(f"{k} = {v['value']:.4g} {v['unit']}" + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}.."
-                                                                    f"{v['ci95'][1]:.4g})" if v.get("ci95") else "")
-                          for k, v in f.parameters.items()) + f"; gain {f.gain}")
+              + _parameters_text(f.parameters) + f"; gain {f.gain}")
     if args.whole:
         print(f"  whole-record simulation RMS (rad): {extra['pure_simulation_rms_rad']}")
     if d.fit_nominal:
