@@ -28,6 +28,7 @@ RELEASE_GRACE_S = 0.5
 COMPOSED_GRACE_S = 0.05
 NODE_NAMES = {"pitch_controller": "trms_pitch_controller", "yaw_controller": "trms_yaw_controller"}
 LOOP = "loop"  # label of the container process of a composed run
+GRAPH_CONFIGURATION = "sim_lockstep"  # the configuration of the graph description a closed-loop run starts
 RECORDER_TOPICS = ("/trms/state", "/trms/controller/yaw/status", "/clock", "/trms/rotor_voltage")
 
 
@@ -104,10 +105,9 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
               "/trms/setpoint/yaw": 1, "/trms/controller/pitch/status": 1, "/trms/controller/yaw/status": 1}
     recorder_label = LOOP if composed else "recorder"
     try:
+        graph_specs = described_specs(config)
         if composed:  # every node in one process; the simulator holds t = 0 until released
-            specs = [NodeSpec(SIMULATOR, "simulator", dict(config["simulator"], paused=True))]
-            specs += [NodeSpec(CONTROLLER, key, dict(config[key]), NODE_NAMES[key]) for key in NODE_NAMES]
-            specs.append(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+            specs = list(graph_specs.values())
             if bag is not None:
                 specs.append(recorder_spec(Path(bag), storage=storage, **_recorder_options(config)))
             graph.start_composed(LOOP, specs)
@@ -117,11 +117,11 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
             if bag is not None:
                 graph.start(recorder_spec(Path(bag), storage=storage, **_recorder_options(config)))
                 wait_for_subscribers(graph, node, executor, RECORDER_TOPICS, deadline)
-            graph.start(NodeSpec(SIMULATOR, "simulator", dict(config["simulator"], paused=True)))
+            graph.start(graph_specs["simulator"])
             _spin_until(lambda: states, graph, executor, deadline, "no plant state")
             for key in NODE_NAMES:
-                graph.start(NodeSpec(CONTROLLER, key, dict(config[key]), NODE_NAMES[key]))
-            graph.start(NodeSpec(SETPOINTS, "setpoints", {"profiles_yaml": yaml.safe_dump(config["setpoints"])}))
+                graph.start(graph_specs[key])
+            graph.start(graph_specs["setpoints"])
         # the simulator holds t = 0 (publishing it again every 0.2 s, the controllers answering) until
         # whoever records has heard every topic: the recorder node, or else this node
         if bag is not None:
@@ -162,6 +162,26 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
     if bag is not None:
         return recording_from_bag(Path(bag), done_actions, wall)
     return Recording(_collect(states, state_names), {a: _collect(r, status_names) for a, r in status.items()}, done_actions, wall)
+
+
+def described_specs(config: dict, configuration: str = GRAPH_CONFIGURATION) -> dict[str, NodeSpec]:
+    """The nodes of ``configuration`` of the graph description (trms_bringup/data/graph.yaml), with the
+    run's sections (``simulator``, ``pitch_controller``, ``yaw_controller``, ``setpoints``) over its parameter files.
+
+    The simulator starts paused (it holds t = 0 until whoever records has every topic).
+    """
+    from trms_bringup.graph import load_description, resolve
+
+    plan = resolve(load_description(), configuration)
+    sections = {"simulator": dict(config["simulator"], paused=True), "pitch_controller": dict(config["pitch_controller"]),
+                "yaw_controller": dict(config["yaw_controller"]),
+                "setpoint_generator": {"profiles_yaml": yaml.safe_dump(config["setpoints"])}}
+    labels = {"setpoint_generator": "setpoints"}
+    specs = {}
+    for n in plan.nodes:
+        label = labels.get(n.decl.key, n.decl.key)
+        specs[label] = NodeSpec(n.decl.module, label, sections.get(n.decl.key, {}), n.decl.name, list(n.params_files))
+    return specs
 
 
 def recording_from_bag(bag: Path, actions: list | None = None, wall_s: float = 0.0) -> Recording:

@@ -8,8 +8,8 @@ no context switches. ``trms_bringup.launch.Graph.start_composed`` starts one.
 
     python -m trms_bringup.container COMPOSITION.yaml
 
-COMPOSITION.yaml lists the nodes: ``nodes: [{module: trms_sim.nodes.simulator, params_file: ...,
-node_name: ...}, ...]``; each module names its node class ``NODE_CLASS``. The container spins
+COMPOSITION.yaml lists the nodes: ``nodes: [{module: trms_sim.nodes.simulator, params_file: ...
+(or params_files: [...]), node_name: ...}, ...]``; each module names its node class ``NODE_CLASS``. The container spins
 until SIGINT/SIGTERM, or, when some nodes have a ``finished`` future (an experiment, a recorder with
 ``stop_at_s``), until all of those are done. A node that fails to start stops the container with
 status 1 and the reason in the log.
@@ -45,8 +45,9 @@ def load_composition(path: Path) -> list[dict[str, Any]]:
 
 def _node_args(entry: dict[str, Any]) -> list[str]:
     args = ["--ros-args"]
-    if entry.get("params_file"):
-        args += ["--params-file", str(entry["params_file"])]
+    files = entry.get("params_files") or ([entry["params_file"]] if entry.get("params_file") else [])
+    for f in files:  # later files override earlier ones, as with ros2 run
+        args += ["--params-file", str(f)]
     if entry.get("node_name"):
         args += ["-r", f"__node:={entry['node_name']}"]
     return args
@@ -58,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     from trms_sim.nodes.executor import LeanExecutor
-    from trms_sim.nodes.runtime import ignore_interrupts
+    from trms_sim.nodes.runtime import ignore_interrupts, init_rclpy
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0].startswith("-"):
@@ -69,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=argv[1:])
+    stop = init_rclpy(argv[1:])
     executor = LeanExecutor()
     nodes: list[Any] = []
     status = 0
@@ -87,16 +88,17 @@ def main(argv: list[str] | None = None) -> int:
         gc.collect()
         gc.freeze()  # the start-up objects are for good: later collections need not scan them
         futures = [n.finished for n in nodes if getattr(n, "finished", None) is not None]
-        while rclpy.ok() and not (futures and all(f.done() for f in futures)):
+        while rclpy.ok() and not stop.requested and not (futures and all(f.done() for f in futures)):
             executor.spin_once(timeout_sec=0.5)
         for f in futures:
-            result = f.result()
+            result = f.result() if f.done() else 0
             status = max(status, result if isinstance(result, int) else 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:
-        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        status = 1
+        if rclpy.ok():  # else Ctrl-C/SIGTERM shut the context down under a running callback: a clean stop
+            print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            status = 1
     finally:
         ignore_interrupts()
         executor.shutdown()

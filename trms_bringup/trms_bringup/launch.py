@@ -51,6 +51,7 @@ class NodeSpec:
     label: str
     parameters: dict[str, Any] = field(default_factory=dict)
     node_name: str = ""  # remaps the node's name (two controllers of one kind need two names)
+    params_files: list[Path] = field(default_factory=list)  # read before ``parameters`` (the graph description's files)
 
 
 class Graph:
@@ -66,7 +67,9 @@ class Graph:
     def start(self, spec: NodeSpec) -> subprocess.Popen:
         """Start a node; its output goes to ``<run_dir>/<label>.log``."""
         params = write_params_file(self.run_dir / f"{spec.label}.params.yaml", spec.parameters)
-        cmd = [sys.executable, "-m", spec.module, "--ros-args", "--params-file", str(params)]
+        cmd = [sys.executable, "-m", spec.module, "--ros-args"]
+        for f in [*spec.params_files, params]:
+            cmd += ["--params-file", str(f)]
         if spec.node_name:
             cmd += ["-r", f"__node:={spec.node_name}"]
         return self._spawn(spec.label, cmd)
@@ -79,7 +82,8 @@ class Graph:
         entries = []
         for spec in specs:
             params = write_params_file(self.run_dir / f"{spec.label}.params.yaml", spec.parameters)
-            entries.append({"module": spec.module, "params_file": str(params), "node_name": spec.node_name})
+            entries.append({"module": spec.module, "params_files": [str(f) for f in [*spec.params_files, params]],
+                            "node_name": spec.node_name})
         composition = self.run_dir / f"{label}.composition.yaml"
         composition.write_text(yaml.safe_dump({"nodes": entries}, sort_keys=False), encoding="utf-8")
         return self._spawn(label, [sys.executable, "-m", "trms_bringup.container", str(composition)])

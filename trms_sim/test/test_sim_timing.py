@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from trms_sim.timing import PENDING_LIMIT, LoopTiming
+from trms_sim.timing import PENDING_LIMIT, SILENT_PERIODS, LoopTiming
 
 
 def test_latency_waits_for_every_channel_and_ignores_unknown_stamps():
@@ -67,3 +67,14 @@ def test_a_non_positive_period_is_refused():
     with pytest.raises(ValueError, match="period_s"):
         LoopTiming(0.0, {0})
 
+
+
+def test_a_channel_that_never_answers_is_not_waited_for_after_a_while():
+    timing = LoopTiming(0.01, {0, 1})  # both rotors expected, only the pitch controller runs
+    for k in range(200):
+        timing.tick(0.01 * k)
+        timing.sent(k, 0.01 * k)
+        timing.answered(k, 0, 0.01 * k + 0.0005)
+    s = timing.summary()
+    assert s.answered >= 200 - SILENT_PERIODS - 1 and s.unanswered <= SILENT_PERIODS + 1
+    assert s.latency_ms_p50 == pytest.approx(0.5)

@@ -17,6 +17,7 @@ import numpy as np
 __all__ = ["LoopTiming", "TimingSummary"]
 
 PENDING_LIMIT = 100  # states still waiting for an answer; older ones count as unanswered
+SILENT_PERIODS = 50  # a channel without any answer for this many periods is not waited for (one controller running)
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,7 @@ class LoopTiming:
         self.unanswered = 0
         self._last_tick: float | None = None
         self._pending: OrderedDict[int, tuple[float, set[int]]] = OrderedDict()
+        self._last_answer: dict[int, int] = {}  # channel -> period of its last answer
 
     def tick(self, wall_s: float) -> None:
         """A period started at ``wall_s``."""
@@ -87,7 +89,8 @@ class LoopTiming:
             return None
         sent_s, seen = entry
         seen.add(channel)
-        if not self.channels <= seen:
+        self._last_answer[channel] = self.periods
+        if not self.expected_channels() <= seen:
             return None
         del self._pending[key]
         for old in [k for k in self._pending if k < key]:  # older states will not be answered any more
@@ -96,6 +99,14 @@ class LoopTiming:
         latency = wall_s - sent_s
         self.latencies.append(latency)
         return latency
+
+    def expected_channels(self) -> frozenset[int]:
+        """The channels a period waits for: all of ``channels``, less those silent for :data:`SILENT_PERIODS`
+        while another answers (a graph with one controller is timed on that controller alone)."""
+        if self.periods < SILENT_PERIODS:
+            return self.channels
+        live = frozenset(c for c in self.channels if self.periods - self._last_answer.get(c, -SILENT_PERIODS) < SILENT_PERIODS)
+        return live or self.channels
 
     def summary(self) -> TimingSummary:
         """Percentiles and counts since the start."""

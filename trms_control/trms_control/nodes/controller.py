@@ -92,6 +92,10 @@ class ControllerNode(Node):
         self.create_subscription(PlantState, "trms/state", self._on_state, qos)
         self.create_subscription(AxisSetpoint, f"trms/setpoint/{self.axis}", self._on_setpoint, qos)
         self.create_timer(0.05, self._on_watchdog)
+        c = self.controller.config
+        orders = f" lambda={c.lam:g} mu={c.mu:g}" if c.mode == "fopid" else ""
+        self.get_logger().info(f"{c.mode.upper()} on {self.axis} ({'main' if self.axis == 'pitch' else 'tail'} rotor): "
+                               f"kp={c.kp:g} ki={c.ki:g} kd={c.kd:g}{orders}")
         self.skipped = 0
         self._last_key = -1
         self._last_status: ControllerStatus | None = None
@@ -118,8 +122,10 @@ class ControllerNode(Node):
             if p.name == "data_timeout_s":
                 self.data_timeout_s = p.value
         if proposed != self.values:
+            changed = ", ".join(f"{k} {self.values[k]!r} -> {v!r}" for k, v in proposed.items() if self.values[k] != v)
             self.values = proposed
             self.controller.configure(config)
+            self.get_logger().info(f"changed (bumpless): {changed}")
         return SetParametersResult(successful=True)
 
     # --- data -----------------------------------------------------------------------------------

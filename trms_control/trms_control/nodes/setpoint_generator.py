@@ -36,6 +36,10 @@ class SetpointGenerator(Node):
         profiles_yaml = declare(self, "profiles_yaml", "", "The profiles as inline YAML (when profile_file is empty)")
         self.mode = declare(self, "mode", "setpoint", "setpoint (AxisSetpoint per axis) or open_loop (RotorVoltage)", read_only=True)
         state_topic = declare(self, "state_topic", "trms/state", "Topic of the plant state", read_only=True)
+        self.relative_time = declare(self, "relative_time", False,
+                                     "Profile times count from the first state heard (real time: states carry wall-clock stamps); "
+                                     "false: from stamp 0 (plant time)", read_only=True)
+        self._origin_s: float | None = None
         if self.mode not in ("setpoint", "open_loop"):
             raise ValueError(f"parameter mode: {self.mode!r} is not 'setpoint' or 'open_loop'")
         self._sources = {"profile_file": profile_file, "profiles_yaml": profiles_yaml}
@@ -86,6 +90,10 @@ class SetpointGenerator(Node):
         if not self.profiles:
             return
         t = seconds_from_stamp(msg.header.stamp)
+        if self.relative_time:
+            if self._origin_s is None or t < self._origin_s:  # the first state, or the plant was reset
+                self._origin_s = t
+            t -= self._origin_s
         if self.mode == "open_loop":
             cmd = RotorVoltage()
             cmd.header.stamp = msg.header.stamp

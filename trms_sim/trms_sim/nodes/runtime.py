@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from trms_sim.nodes.executor import LeanExecutor
 
-__all__ = ["declare", "publisher_qos", "stamp_from_seconds", "seconds_from_stamp", "run_node", "ignore_interrupts"]
+__all__ = ["declare", "publisher_qos", "stamp_from_seconds", "seconds_from_stamp", "run_node", "ignore_interrupts", "StopRequest"]
 
 PUBLISHER_DEPTH = 1000
 
@@ -70,13 +70,40 @@ def ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+class StopRequest:
+    """SIGINT/SIGTERM noted, not acted on: the spin loop ends between callbacks and the nodes are destroyed
+    while their context is still valid (rclpy's own handler shuts the context down under a running
+    callback, so a publish fails and the nodes' last log lines cannot reach /rosout)."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, self._on_signal)
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        self.signal = signum
+
+    @property
+    def requested(self) -> bool:
+        """A stop was asked for."""
+        return self.signal is not None
+
+
+def init_rclpy(args: list[str] | None = None) -> StopRequest:
+    """rclpy without its signal handlers, and a :class:`StopRequest` in their place."""
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return StopRequest()
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Initialise rclpy, spin the node until shutdown, clean up; exit status 1 on an error.
 
     A node with a ``finished`` future (an experiment) is spun until that future completes; its
     result, when an int, is the exit status. The executor is :class:`~trms_sim.nodes.executor.LeanExecutor`.
     """
-    rclpy.init(args=args)
+    stop = init_rclpy(args)
     node = None
     status = 0
     executor = LeanExecutor()
@@ -84,20 +111,22 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         node = factory()
         executor.add_node(node)
         finished = getattr(node, "finished", None)
-        if finished is None:
-            executor.spin()
-        else:
-            executor.spin_until_future_complete(finished)
+        while rclpy.ok() and not stop.requested and not (finished is not None and finished.done()):
+            executor.spin_once(timeout_sec=0.5)  # returns at least every 20 ms (the executor's look at services)
+        if finished is not None and finished.done():
             result = finished.result()
             status = result if isinstance(result, int) else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:
-        if node is not None:
+        if not rclpy.ok():  # Ctrl-C or SIGTERM shut the context down under a running callback (a publish): a clean stop
+            pass
+        elif node is not None:
             node.get_logger().fatal(f"{type(exc).__name__}: {exc}")
+            status = 1
         else:
             print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        status = 1
+            status = 1
     finally:
         ignore_interrupts()
         executor.shutdown()
