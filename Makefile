@@ -25,6 +25,7 @@ bench: setup
 	@$(PY) benchmarks/bench_closed_loop.py
 	@$(PY) benchmarks/bench_bag.py
 	@$(PY) benchmarks/bench_diagnose.py
+	@$(PY) benchmarks/bench_tuning.py
 
 figures: setup
 	@$(PY) -m trms_sim.figures --out figures

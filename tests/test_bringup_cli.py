@@ -18,10 +18,12 @@ import numpy as np
 import pytest
 
 from trms_bringup.bringup import RUN_MARKER
+from trms_bringup.graph import PARAMS_DIR, params_in_file
 from trms_identification.bag import read_topics
 
 pytestmark = pytest.mark.ros
 BIN = Path(sys.executable).parent
+KP0 = params_in_file(PARAMS_DIR / "pitch_controller.yaml", "trms_pitch_controller")["kp"]  # the sim configuration's pitch gain
 
 
 def _env(domain_id: int) -> dict[str, str]:
@@ -84,7 +86,7 @@ def test_live_gain_change_shows_in_the_recorded_bag(tmp_path, domain_id):
                 break
             assert time.monotonic() < deadline, f"no pitch step in the controller's status:\n{echo.stdout}{echo.stderr}"
         time.sleep(1.0)
-        assert "Double value is: 1.5" in _cli("trms-param", "get", "/trms_pitch_controller", "kp", env=env).stdout
+        assert f"Double value is: {KP0}" in _cli("trms-param", "get", "/trms_pitch_controller", "kp", env=env).stdout
         before = time.time()
         res = _cli("trms-param", "set", "/trms_pitch_controller", "kp", "2.0", env=env)
         after = time.time()
@@ -108,7 +110,7 @@ def test_live_gain_change_shows_in_the_recorded_bag(tmp_path, domain_id):
         _stop(proc)
     log = out.read_text()
     assert "rotors set to 0 V" in log  # the ordered stop
-    assert "[trms_pitch_controller] [INFO]" in log and "changed (bumpless): kp 1.5 -> 2.0" in log  # prefixed node logs
+    assert "[trms_pitch_controller] [INFO]" in log and f"changed (bumpless): kp {KP0!r} -> 2.0" in log  # prefixed node logs
     info = _cli("trms-bag", "info", str(tmp_path / "run1"), env=env)
     assert info.returncode == 0
     for topic in ("/trms/state", "/trms/rotor_voltage", "/trms/controller/pitch/status", "/trms/setpoint/pitch"):
@@ -117,7 +119,7 @@ def test_live_gain_change_shows_in_the_recorded_bag(tmp_path, domain_id):
     t, p, e = st["t"], st["p_term"], st["error"]
     live = np.abs(e) > 1e-3
     ratio = p[live] / e[live]
-    assert np.allclose(ratio[t[live] < before], 1.5, rtol=1e-6) and (t[live] < before).sum() > 20
+    assert np.allclose(ratio[t[live] < before], KP0, rtol=1e-6) and (t[live] < before).sum() > 20
     assert np.allclose(ratio[t[live] > after + 0.05], 2.0, rtol=1e-6) and (t[live] > after + 0.05).sum() > 20
     assert not _graph_processes(tmp_path / "run1-logs")
 

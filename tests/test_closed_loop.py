@@ -52,7 +52,7 @@ def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_p
     k = int(np.searchsorted(yaw["t"], 30.0))
     change = next(i for i in range(k, len(yaw["t"]) - 1) if yaw["i"][i + 1] != yaw["i"][i])  # the new gain acts from here on
     steps = np.abs(np.diff(yaw["output"][k - 200:k + 400]))
-    assert abs(yaw["i"][k]) > 0.5  # a controller that restarted its integrator would jump by this much
+    assert abs(yaw["i"][k]) > 0.2  # a controller that restarted its integrator would jump by this much (10x the bound below)
     assert steps.max() < 0.02  # V per 10 ms: no jump when the gain changed
     assert change < len(yaw["t"]) - 1
 

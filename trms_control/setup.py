@@ -26,6 +26,8 @@ setup(
             "controller = trms_control.nodes.controller:main",
             "setpoint_generator = trms_control.nodes.setpoint_generator:main",
             "trms-thesis-table = trms_control.thesis_table:main",
+            "trms-tune-study = trms_control.study:main",
+            "trms-tune-nonlinear = trms_control.nonlinear_tuning:main",
         ],
     },
 )

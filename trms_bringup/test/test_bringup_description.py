@@ -15,6 +15,7 @@ from trms_bringup.graph import (
     check_value,
     launch_file_text,
     load_description,
+    params_in_file,
     parse_set,
     resolve,
 )
@@ -60,7 +61,7 @@ def test_set_overrides_later_files_and_is_type_checked():
     params = {n.decl.name: n.parameters() for n in plan.nodes}
     assert params["trms_pitch_controller"]["kp"] == 2.0 and isinstance(params["trms_pitch_controller"]["kp"], float)
     assert params["trms_simulator"]["lockstep_channels"] == ["main"]
-    assert params["trms_pitch_controller"]["ki"] == 0.8  # from the file, untouched
+    assert params["trms_pitch_controller"]["ki"] == params_in_file(PARAMS_DIR / "pitch_controller.yaml", "trms_pitch_controller")["ki"]
 
 
 @pytest.mark.parametrize(("config", "sets", "message"), [

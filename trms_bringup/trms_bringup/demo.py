@@ -106,6 +106,32 @@ def closed_loop_metrics(rec, config: dict) -> dict[str, StepMetrics]:
     return out
 
 
+OVERSHOOT_TARGET_PCT = 10.0  # the tuned demo's aims (issue: at most 10 % overshoot, 0.1 rad of yaw thrown off by the pitch step)
+DISTURBANCE_TARGET_RAD = 0.1
+
+
+def yaw_disturbance(rec, config: dict) -> float:
+    """Largest yaw excursion from its set-point (rad) between the pitch step and the yaw step."""
+    t, yaw = rec.state["t"], rec.state["yaw"]
+    sp_p, sp_y = config["setpoints"]["pitch"], config["setpoints"]["yaw"]
+    sel = (t >= sp_p["t0"]) & (t < sp_y["t0"])
+    return float(np.max(np.abs(yaw[sel] - sp_y["initial"]))) if sel.any() else float("nan")
+
+
+def targets_line(rec, config: dict, metrics: dict[str, StepMetrics]) -> str:
+    """Whether the demo met its targets, or by how much it missed them."""
+    parts = []
+    for axis, m in metrics.items():
+        ok = m.overshoot <= OVERSHOOT_TARGET_PCT
+        parts.append(f"{axis} overshoot {m.overshoot:.1f} % {'<=' if ok else '>'} {OVERSHOOT_TARGET_PCT:g} %"
+                     + ("" if ok else f" (gap {m.overshoot - OVERSHOOT_TARGET_PCT:.1f} %)"))
+    d = yaw_disturbance(rec, config)
+    ok = d <= DISTURBANCE_TARGET_RAD
+    parts.append(f"yaw thrown off by the pitch step {d:.3f} rad {'<=' if ok else '>'} {DISTURBANCE_TARGET_RAD:g} rad"
+                 + ("" if ok else f" (gap {d - DISTURBANCE_TARGET_RAD:.3f} rad)"))
+    return "  targets: " + "; ".join(parts)
+
+
 def summarise_closed_loop(rec, config: dict, metrics: dict[str, StepMetrics], composed: bool = True) -> str:
     """The step metrics a person reads, one axis a line."""
     t = rec.state["t"]
@@ -121,7 +147,39 @@ def summarise_closed_loop(rec, config: dict, metrics: dict[str, StepMetrics], co
         lines.append(f"  {axis:5s} {gains}: step {sp['initial']:g} -> {sp['final']:g} rad at {sp['t0']:g} s: "
                      f"rise {m.rise_time:.2f} s, settling (2 %) {m.settling_time:.2f} s, overshoot {m.overshoot:.1f} %, "
                      f"final error {m.final_value - rec.state[axis][-1]:+.4f} rad")
+    lines.append(targets_line(rec, config, metrics))
     return "\n".join(lines)
+
+
+def compare(config: dict, args: argparse.Namespace) -> int:
+    """FOPID and IOPID pitch controllers on the same step (the yaw loop as in the demo); both printed, one plot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = {}
+    for label, pitch in (("FOPID", config["pitch_controller"]), ("IOPID", config["compare_pitch_iopid"])):
+        cfg = dict(config, pitch_controller=dict(pitch))
+        rec = run_closed_loop(cfg, args.out / label.lower(), domain_id=args.domain_id, timeout_s=args.timeout, composed=not args.processes)
+        m = closed_loop_metrics(rec, cfg)["pitch"]
+        runs[label] = (rec, m)
+        gains = f"kp={pitch['kp']:g} ki={pitch['ki']:g} kd={pitch['kd']:g}"
+        if pitch["mode"] == "fopid":
+            gains += f" lambda={pitch['lambda']:g} mu={pitch['mu']:g}"
+        sp = cfg["setpoints"]["pitch"]
+        print(f"pitch {label} {gains}: step {sp['initial']:g} -> {sp['final']:g} rad: rise {m.rise_time:.2f} s, "
+              f"settling (2 %) {m.settling_time:.2f} s, overshoot {m.overshoot:.1f} %, "
+              f"yaw thrown off {yaw_disturbance(rec, cfg):.3f} rad")
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, (rec, _) in runs.items():
+        ax.plot(rec.state["t"], rec.state["pitch"], label=f"pitch, {label}")
+    ax.axhline(config["setpoints"]["pitch"]["final"], linestyle="--", color="grey", label="set-point")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pitch [rad]")
+    ax.legend(loc="best")
+    print(f"  plot: {save_figure(fig, [ax], 'FOPID and IOPID on pitch, same step (lock-step over DDS)', args.out / 'compare.png')}")
+    return 0
 
 
 def describe_bag(bag: Path) -> str:
@@ -145,7 +203,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="storage of the recorded bag")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain of the run (default: a random free-standing one)")
     ap.add_argument("--processes", action="store_true", help="closed loop: one process per node instead of one container")
+    ap.add_argument("--compare", action="store_true",
+                    help="the thesis's comparison: FOPID and IOPID on pitch, same step, one run each (gains in the demo's YAML)")
     args = ap.parse_args(argv)
+    if args.compare:
+        return compare(yaml.safe_load((args.config or CLOSED_LOOP_CONFIG).read_text()), args)
     if not args.open_loop:
         config = yaml.safe_load((args.config or CLOSED_LOOP_CONFIG).read_text())
         bag = args.out / "bag"

@@ -2,8 +2,10 @@
 and Nelder-Mead (NM).
 
 Each takes a cost ``f(x) -> float`` over the box ``lo <= x <= hi``, a budget, and a seed (same seed,
-same search), and returns an :class:`OptimResult` with the best point, its cost, the best cost after
-each iteration and the number of evaluations. All stop early when the cost falls below ``tol``
+same search); PSO and GA also take ``batch(X) -> costs``, the cost of a whole swarm or population
+(P, d) in one call (a vectorised closed loop, :mod:`trms_control.batch_loop`), and then call ``f``
+never. They return an :class:`OptimResult` with the best point, its cost, the best cost after each
+iteration and the number of evaluations. All stop early when the cost falls below ``tol``
 (the thesis's 1e-6). A cost that is NaN or infinite counts as ``failure_cost`` (the thesis's 1e3).
 """
 
@@ -29,6 +31,7 @@ class OptimResult:
     history: list[float] = field(default_factory=list)
     evaluations: int = 0
     method: str = ""
+    failures: int = 0  # evaluations that cost failure_cost (an invalid, unstable or diverging candidate)
 
 
 class _Counted:
@@ -37,8 +40,28 @@ class _Counted:
     def __init__(self, f: Callable[[np.ndarray], float], failure_cost: float, progress: Callable[[int], None] | None) -> None:
         self.f, self.failure_cost, self.progress = f, failure_cost, progress
         self.n = 0
+        self.failures = 0
         self.best_x: np.ndarray | None = None
         self.best = np.inf
+
+    def many(self, X: np.ndarray, batch: Callable[[np.ndarray], np.ndarray] | None) -> np.ndarray:
+        """Costs of the rows of X: one ``batch`` call, or ``f`` row by row."""
+        if batch is None:
+            return np.array([self(x) for x in X])
+        X = np.asarray(X, float)
+        try:
+            v = np.asarray(batch(X), dtype=float).reshape(len(X))
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            v = np.full(len(X), self.failure_cost)
+        v = np.where(np.isfinite(v), v, self.failure_cost)
+        self.n += len(X)
+        self.failures += int(np.sum(v >= self.failure_cost))
+        i = int(np.argmin(v))
+        if v[i] < self.best:
+            self.best, self.best_x = float(v[i]), X[i].copy()
+        if self.progress is not None:
+            self.progress(len(X))
+        return v
 
     def __call__(self, x: np.ndarray) -> float:
         self.n += 1
@@ -48,6 +71,8 @@ class _Counted:
             v = self.failure_cost
         if not np.isfinite(v):
             v = self.failure_cost
+        if v >= self.failure_cost:
+            self.failures += 1
         if v < self.best:
             self.best, self.best_x = v, np.array(x, float)
         if self.progress is not None:
@@ -67,7 +92,8 @@ def _box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
 
 def pso(f: Callable[[np.ndarray], float], lo, hi, *, particles: int = 20, iterations: int = 20, seed: int = 0,
         inertia: float = 0.72, c_personal: float = 1.49, c_social: float = 1.49, tol: float = 1e-6,
-        failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None) -> OptimResult:
+        failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None,
+        batch: Callable[[np.ndarray], np.ndarray] | None = None) -> OptimResult:
     """Global-best particle swarm (constriction-equivalent constants of Clerc and Kennedy), clamped to the box."""
     lo, hi = _box(lo, hi)
     rng = np.random.default_rng(seed)
@@ -75,7 +101,7 @@ def pso(f: Callable[[np.ndarray], float], lo, hi, *, particles: int = 20, iterat
     x = lo + rng.random((particles, lo.size)) * (hi - lo)
     v = (rng.random((particles, lo.size)) - 0.5) * (hi - lo) * 0.2
     pbest = x.copy()
-    pcost = np.array([cost(p) for p in x])
+    pcost = cost.many(x, batch)
     history = [float(pcost.min())]
     for _ in range(iterations):
         if pcost.min() < tol:
@@ -84,24 +110,25 @@ def pso(f: Callable[[np.ndarray], float], lo, hi, *, particles: int = 20, iterat
         r1, r2 = rng.random(x.shape), rng.random(x.shape)
         v = inertia * v + c_personal * r1 * (pbest - x) + c_social * r2 * (g - x)
         x = np.clip(x + v, lo, hi)
-        c = np.array([cost(p) for p in x])
+        c = cost.many(x, batch)
         better = c < pcost
         pbest[better], pcost[better] = x[better], c[better]
         history.append(float(pcost.min()))
     i = int(np.argmin(pcost))
-    return OptimResult(pbest[i].copy(), float(pcost[i]), history, cost.n, "pso")
+    return OptimResult(pbest[i].copy(), float(pcost[i]), history, cost.n, "pso", cost.failures)
 
 
 def ga(f: Callable[[np.ndarray], float], lo, hi, *, population: int = 20, generations: int = 20, seed: int = 0,
        crossover: float = 0.8, mutation: float = 0.2, elite: int = 2, tol: float = 1e-6,
-       failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None) -> OptimResult:
+       failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None,
+       batch: Callable[[np.ndarray], np.ndarray] | None = None) -> OptimResult:
     """Real-coded GA: binary tournaments, BLX-0.5 crossover, Gaussian mutation (10 % of the range), elitism."""
     lo, hi = _box(lo, hi)
     rng = np.random.default_rng(seed)
     cost = _Counted(f, failure_cost, progress)
     span = hi - lo
     pop = lo + rng.random((population, lo.size)) * span
-    fit = np.array([cost(p) for p in pop])
+    fit = cost.many(pop, batch)
     history = [float(fit.min())]
     for _ in range(generations):
         if fit.min() < tol:
@@ -121,10 +148,10 @@ def ga(f: Callable[[np.ndarray], float], lo, hi, *, population: int = 20, genera
             child[mutate] += rng.normal(0.0, 0.1, mutate.sum()) * span[mutate]
             children.append(np.clip(child, lo, hi))
         pop = np.array(children)
-        fit = np.concatenate([fit[order[:elite]], [cost(p) for p in pop[elite:]]])
+        fit = np.concatenate([fit[order[:elite]], cost.many(pop[elite:], batch)])
         history.append(float(fit.min()))
     i = int(np.argmin(fit))
-    return OptimResult(pop[i].copy(), float(fit[i]), history, cost.n, "ga")
+    return OptimResult(pop[i].copy(), float(fit[i]), history, cost.n, "ga", cost.failures)
 
 
 def nelder_mead(f: Callable[[np.ndarray], float], lo, hi, *, x0=None, evaluations: int = 400, tol: float = 1e-6,
@@ -145,7 +172,7 @@ def nelder_mead(f: Callable[[np.ndarray], float], lo, hi, *, x0=None, evaluation
                      options={"maxfev": evaluations, "xatol": 1e-9, "fatol": 1e-12})
     except StopIteration:
         pass
-    return OptimResult(cost.best_x if cost.best_x is not None else start, float(cost.best), history, cost.n, "nm")
+    return OptimResult(cost.best_x if cost.best_x is not None else start, float(cost.best), history, cost.n, "nm", cost.failures)
 
 
 METHODS = {"pso": pso, "ga": ga, "nm": nelder_mead}

@@ -28,7 +28,7 @@ from .metrics import StepMetrics, iae, integral_criteria, ise, itae, itse, step_
 from .optimize import FAILURE_COST, METHODS, OptimResult, nelder_mead
 
 __all__ = ["CRITERIA", "THESIS_BOUNDS", "DEFAULT_BOUNDS", "LoopModel", "TuningProblem", "TuningResult", "tune",
-           "controller_parameters", "parse_bounds"]
+           "controller_parameters", "parse_bounds", "criterion_rows"]
 
 CRITERIA = ("iae", "ise", "itae", "itse")
 _CRITERION = {"iae": iae, "ise": ise, "itae": itae, "itse": itse}
@@ -115,20 +115,36 @@ class TuningProblem:
         return replace(self.base, **fields_)
 
     def response(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Time (s), output (rad) and voltage (V) of the step with the gains x."""
+        """Time (s), output (rad) and voltage (V) of the step with the gains x (ControllerConfigError if invalid)."""
+        from .batch_loop import closed_loop_linear, law_table
+
         n = self.samples
-        y, u = self.model.closed_loop(self.config(x), self.setpoint, n)
-        return np.arange(n) * self.model.dt, y, u
+        y, u = closed_loop_linear(self.model.A, self.model.B, self.model.C, law_table([self.config(x)]), np.full(n, self.setpoint))
+        return np.arange(n) * self.model.dt, y[0], u[0]
 
     def cost(self, x: np.ndarray) -> float:
         """The criterion of the step's error with the gains x; FAILURE_COST when the loop fails."""
-        try:
-            t, y, _ = self.response(x)
-        except ControllerConfigError:
-            return FAILURE_COST
-        if not np.all(np.isfinite(y)):
-            return FAILURE_COST
-        return _CRITERION[self.criterion](t, (self.setpoint - y) / abs(self.setpoint))
+        return float(self.batch_cost(np.asarray(x, float)[None, :])[0])
+
+    def batch_cost(self, X: np.ndarray) -> np.ndarray:
+        """The criterion for every row of X (P, len(names)), all loops closed in one compiled call
+        (:func:`trms_control.batch_loop.closed_loop_linear`); FAILURE_COST for an invalid or diverging one."""
+        from .batch_loop import closed_loop_linear, law_table
+
+        X = np.atleast_2d(np.asarray(X, float))
+        configs = []
+        for x in X:
+            try:
+                configs.append(self.config(x))
+            except ControllerConfigError:
+                configs.append(None)
+        laws, ok = law_table(configs, skip_invalid=True)
+        if laws is None:
+            return np.full(len(X), FAILURE_COST)
+        y, _ = closed_loop_linear(self.model.A, self.model.B, self.model.C, laws, np.full(self.samples, self.setpoint))
+        t = np.arange(self.samples) * self.model.dt
+        cost = criterion_rows(self.criterion, t, (self.setpoint - y) / abs(self.setpoint))
+        return np.where(ok & np.all(np.isfinite(y), axis=1), cost, FAILURE_COST)
 
 
 @dataclass
@@ -159,9 +175,11 @@ def tune(problem: TuningProblem, method: str = "pso", *, seed: int = 0, iteratio
     lo = np.array([problem.bounds[n][0] for n in problem.names], float)
     hi = np.array([problem.bounds[n][1] for n in problem.names], float)
     if method == "pso":
-        res = METHODS[method](problem.cost, lo, hi, particles=population, iterations=iterations, seed=seed, progress=progress)
+        res = METHODS[method](problem.cost, lo, hi, particles=population, iterations=iterations, seed=seed, progress=progress,
+                              batch=problem.batch_cost)
     elif method == "ga":
-        res = METHODS[method](problem.cost, lo, hi, population=population, generations=iterations, seed=seed, progress=progress)
+        res = METHODS[method](problem.cost, lo, hi, population=population, generations=iterations, seed=seed, progress=progress,
+                              batch=problem.batch_cost)
     else:
         start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
         res = nelder_mead(problem.cost, lo, hi, x0=start, evaluations=(iterations + 1) * population, progress=progress)
@@ -172,6 +190,14 @@ def tune(problem: TuningProblem, method: str = "pso", *, seed: int = 0, iteratio
     metrics = step_metrics(t, np.nan_to_num(y), setpoint=problem.setpoint)
     params = dict(zip(problem.names, (float(v) for v in res.x)))
     return TuningResult(params, criteria, metrics, res, problem)
+
+
+def criterion_rows(name: str, t: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """Criterion ``name`` of each row of the error E (P, n) over t (n,), trapezoidal as :mod:`trms_control.metrics`."""
+    t = np.asarray(t, float) - t[0]
+    E = np.asarray(E, float)
+    w = {"iae": np.abs(E), "ise": E * E, "itae": t * np.abs(E), "itse": t * E * E}[name]
+    return np.trapezoid(w, t, axis=1)
 
 
 def controller_parameters(result: TuningResult, axis: str) -> dict[str, Any]:

@@ -40,22 +40,36 @@ def available() -> bool:
     return numba is not None
 
 
+def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms of trms_sim.effects, from the table row e
+    g1 = e[0] if x[4] < 0.0 else 1.0
+    g2 = e[1] if x[5] < 0.0 else 1.0
+    g1 *= max(1.0 + e[2] * (t + e[4]), 0.05)
+    g2 *= max(1.0 + e[3] * (t + e[5]), 0.05)
+    m_yaw = -e[6] * x[2] + e[7]
+    lim = e[8]
+    if x[2] > lim or x[2] < -lim:
+        excess = x[2] - lim if x[2] > lim else x[2] + lim
+        m_yaw += -e[9] * excess - e[10] * x[3]
+    return g1, g2, m_yaw
+
+
+_terms = None
+
+
+def _terms_kernel():
+    """The effects' in-equation terms (thrust gains, yaw torque) from a table row, compiled once (also for
+    :mod:`trms_control.batch_loop`'s closed loops)."""
+    global _terms
+    if _terms is None:
+        _terms = numba.njit(cache=True)(_effect_terms)
+    return _terms
+
+
 def _build():
     sgn = numba.njit(cache=True)(model._sign_scalar)
     eq = numba.njit(cache=True)(model._bind(model._equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
 
-    @numba.njit(cache=True)
-    def terms(x, t, e):  # pragma: no cover - compiled; the effects' terms of trms_sim.effects, from the table row e
-        g1 = e[0] if x[4] < 0.0 else 1.0
-        g2 = e[1] if x[5] < 0.0 else 1.0
-        g1 *= max(1.0 + e[2] * (t + e[4]), 0.05)
-        g2 *= max(1.0 + e[3] * (t + e[5]), 0.05)
-        m_yaw = -e[6] * x[2] + e[7]
-        lim = e[8]
-        if x[2] > lim or x[2] < -lim:
-            excess = x[2] - lim if x[2] > lim else x[2] + lim
-            m_yaw += -e[9] * excess - e[10] * x[3]
-        return g1, g2, m_yaw
+    terms = _terms_kernel()
 
     @numba.njit(cache=True)
     def stage_fx(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with the effects' terms
