@@ -33,6 +33,7 @@ setup(
             "trms-param = trms_bringup.param:main",
             "trms-bag = trms_bringup.bag_cli:main",
             "trms-topic = trms_bringup.topic:main",
+            "trms-tune-payoff = trms_bringup.payoff:main",
         ],
     },
 )

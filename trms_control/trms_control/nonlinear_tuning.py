@@ -251,18 +251,21 @@ class NonlinearResult:
 
 def tune_nonlinear(problem: NonlinearProblem, method: str = "pso", *, seed: int = 0, iterations: int = 30, population: int = 30,
                    x0: Mapping[str, float] | None = None, progress: Any = None) -> NonlinearResult:
-    """Search both axes' laws (and the decoupling gain) on the nonlinear model; see the module docstring."""
+    """Search both axes' laws (and the decoupling gain) on the nonlinear model; see the module docstring.
+
+    ``x0`` (``{"pitch.kp": ..., ...}``, e.g. the gains in use): Nelder-Mead's start; PSO puts it in its first swarm,
+    so the result is never worse than it on the problem's model."""
     if method not in METHODS:
         raise ValueError(f"method: {method!r} is not one of {tuple(METHODS)}")
     lo, hi = problem.box()
+    start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
     if method == "pso":
         res = METHODS[method](problem.cost, lo, hi, particles=population, iterations=iterations, seed=seed, progress=progress,
-                              batch=problem.batch_cost)
+                              batch=problem.batch_cost, start=start)
     elif method == "ga":
         res = METHODS[method](problem.cost, lo, hi, population=population, generations=iterations, seed=seed, progress=progress,
                               batch=problem.batch_cost)
     else:
-        start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
         res = nelder_mead(problem.cost, lo, hi, x0=start, evaluations=(iterations + 1) * population, progress=progress)
     states, _, _ = problem.simulate(res.x[None, :])
     m = {k: float(v[0]) for k, v in profile_metrics(problem.t, states, problem.profile).items()}

@@ -93,12 +93,17 @@ def _box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
 def pso(f: Callable[[np.ndarray], float], lo, hi, *, particles: int = 20, iterations: int = 20, seed: int = 0,
         inertia: float = 0.72, c_personal: float = 1.49, c_social: float = 1.49, tol: float = 1e-6,
         failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None,
-        batch: Callable[[np.ndarray], np.ndarray] | None = None) -> OptimResult:
-    """Global-best particle swarm (constriction-equivalent constants of Clerc and Kennedy), clamped to the box."""
+        batch: Callable[[np.ndarray], np.ndarray] | None = None, start: np.ndarray | None = None) -> OptimResult:
+    """Global-best particle swarm (constriction-equivalent constants of Clerc and Kennedy), clamped to the box.
+
+    ``start``: points (k, d) that take the place of the first k random particles (e.g. the gains in use)."""
     lo, hi = _box(lo, hi)
     rng = np.random.default_rng(seed)
     cost = _Counted(f, failure_cost, progress)
     x = lo + rng.random((particles, lo.size)) * (hi - lo)
+    if start is not None:
+        pts = np.clip(np.atleast_2d(np.asarray(start, float)), lo, hi)[:particles]
+        x[:len(pts)] = pts
     v = (rng.random((particles, lo.size)) - 0.5) * (hi - lo) * 0.2
     pbest = x.copy()
     pcost = cost.many(x, batch)
