@@ -165,15 +165,20 @@ def test_no_node_outlives_a_killed_bringup(tmp_path, domain_id):
         _stop(proc)
 
 
-def test_hil_runs_the_bridge_against_the_emulator(tmp_path, domain_id):
+def test_hil_runs_the_bridge_against_the_emulator_over_the_authenticated_link(tmp_path, domain_id):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    from trms_sim.link_auth import private_key_file
+
+    key = private_key_file(tmp_path / "rig.key")  # one key for both ends of the link, from one --set
     env = _env(domain_id)
-    proc, out = _start_bringup(["hil", "--duration", "4", "--set", f"trms_bridge.rig_port={port}", "--record", "hil"], env, tmp_path)
+    proc, out = _start_bringup(["hil", "--duration", "4", "--set", f"trms_bridge.rig_port={port}", "--set", f"trms_bridge.key_file={key}",
+                                "--record", "hil"], env, tmp_path)
     assert proc.wait(timeout=90) == 0, out.read_text()[-3000:]
     text = out.read_text()
-    assert f"listening on 127.0.0.1:{port}" in text and "bridge stopped" in text
+    assert f"listening on 127.0.0.1:{port} (authenticated with the key in {key})" in text and "bridge stopped" in text
+    assert "dropped {'unauthenticated': 0, 'replayed': 0, 'stale': 0}" in text
     st = read_topics(tmp_path / "hil", ["/trms/state"])["/trms/state"]
     assert st["t"].size > 100  # the emulator's measurements reached the bag through the bridge
 

@@ -15,7 +15,8 @@ from launch_ros.actions import Node
 def generate_launch_description():
     config = os.path.join(get_package_share_directory("trms_bringup"), "config", "params")
     return LaunchDescription([
-        ExecuteProcess(cmd=['trms-rig-emulator', '--port', '5600', '--host', '127.0.0.1'], name='rig_emulator', output="screen"),
+        ExecuteProcess(name='rig_emulator', output="screen",
+                       cmd=['trms-rig-emulator', '--port', '5600', '--host', '127.0.0.1', '--key-file', '']),
         Node(package='trms_sim', executable='bridge', name='trms_bridge', output="screen",
              parameters=[os.path.join(config, 'bridge.yaml')]),
         Node(package='trms_control', executable='controller', name='trms_pitch_controller', output="screen",

@@ -295,7 +295,8 @@ def launch_file_text(desc: Description, config_name: str) -> str:
         p = desc.processes[pkey]
         by_name = {desc.nodes[k].name: PlannedNode(desc.nodes[k], [PARAMS_DIR / f for f in fs]) for k, fs in config.nodes.items()}
         args = [_substitute(a, by_name, pkey) for a in p.args]
-        lines.append(f"        ExecuteProcess(cmd={[p.executable, *args]!r}, name={pkey!r}, output=\"screen\"),")
+        lines.append(f"        ExecuteProcess(name={pkey!r}, output=\"screen\",")
+        lines.append(f"                       cmd={[p.executable, *args]!r}),")
     for key, files in config.nodes.items():
         n = desc.nodes[key]
         params = ", ".join(f"os.path.join(config, {f!r})" for f in files)

@@ -7,7 +7,9 @@ import sys
 
 CORE_MODULES = [
     "trms_sim", "trms_sim.model", "trms_sim.params", "trms_sim.effects", "trms_sim.integrate",
-    "trms_sim.plant", "trms_sim.figures", "trms_sim.fastpath", "trms_sim.first_principles", "trms_control", "trms_identification",
+    "trms_sim.plant", "trms_sim.figures", "trms_sim.fastpath", "trms_sim.first_principles", "trms_sim.link_auth", "trms_sim.emulator",
+    "trms_sim.rig_protocol", "trms_control", "trms_control.batch_loop", "trms_control.study", "trms_control.nonlinear_tuning",
+    "trms_identification", "trms_bringup.graph",
 ]
 
 

@@ -1,13 +1,16 @@
 """A rig gateway in software: the nominal model behind the bridge's UDP protocol, in real time.
 
-    python -m trms_sim.emulator --port 5600 [--rate 100] [--model-file rig.yaml] [--rest-voltage 2.6]
+    python -m trms_sim.emulator --port 5600 [--rate 100] [--model-file rig.yaml] [--rest-voltage 2.6] [--key-file rig.key]
 
 Every period it applies the latest command (card volts, converted with the rig's *own* rest
 voltage, which need not be the bridge's calibration: an offset to find), advances the model and sends
 a measurement (encoder counts) to whoever sent the last command. Datagrams that are not valid
 commands are dropped and counted (a bad datagram never stops it); with no command for
-``command_timeout_s`` it applies the rest voltage, as the amplifiers' watchdog would. Plain Python
-(sockets and :class:`trms_sim.plant.PlantSimulator`), no ROS.
+``command_timeout_s`` it applies the rest voltage, as the amplifiers' watchdog would. With a key
+(``key_file``, :mod:`trms_sim.link_auth`) it takes only commands with a valid HMAC tag and a new
+counter and signs its measurements; without one it takes commands from loopback addresses only, and
+says so. Everything dropped is counted by reason. Plain Python (sockets and
+:class:`trms_sim.plant.PlantSimulator`), no ROS.
 """
 
 from __future__ import annotations
@@ -18,9 +21,10 @@ import sys
 import time
 from typing import Any
 
+from trms_sim.link_auth import CMD_LABEL, MEAS_LABEL, AuthError, Signer, Verifier, is_loopback, load_key
 from trms_sim.params import load_config
 from trms_sim.plant import PlantSimulator
-from trms_sim.rig_protocol import Calibration, Measurement, ProtocolError, decode_command, encode_measurement
+from trms_sim.rig_protocol import CMD_SIZE, Calibration, Measurement, ProtocolError, decode_command, encode_measurement
 
 __all__ = ["RigEmulator", "main"]
 
@@ -29,7 +33,8 @@ class RigEmulator:
     """The gateway: a UDP socket, the model, the rig's calibration."""
 
     def __init__(self, port: int = 0, *, host: str = "127.0.0.1", rate_hz: float = 100.0, model_file: str | None = None,
-                 calibration: Calibration | None = None, command_timeout_s: float = 0.5, **plant_options: Any) -> None:
+                 calibration: Calibration | None = None, command_timeout_s: float = 0.5, key: bytes | None = None,
+                 **plant_options: Any) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
         self.sock.setblocking(False)
@@ -42,6 +47,9 @@ class RigEmulator:
         self.v = (self.calibration.rest_voltage_v, self.calibration.rest_voltage_v)
         self.last_command_s: float | None = None
         self.bad = 0
+        self.foreign = 0  # commands from a non-loopback address while no key is set
+        self.verifier = Verifier(key, CMD_LABEL) if key else None
+        self.signer = Signer(key, MEAS_LABEL) if key else None
         self.commands = 0
         self.seq = 0
         self._start = time.monotonic()
@@ -49,11 +57,18 @@ class RigEmulator:
     def _drain(self) -> None:
         while True:
             try:
-                data, addr = self.sock.recvfrom(64)
+                data, addr = self.sock.recvfrom(256)
             except BlockingIOError:
                 return
+            if self.verifier is None and not is_loopback(addr[0]):
+                self.foreign += 1  # no key: only this machine may drive the rotors
+                continue
             try:
+                if self.verifier is not None:
+                    data = self.verifier.open(data, CMD_SIZE)
                 cmd = decode_command(data)
+            except AuthError:
+                continue  # counted by the verifier
             except ProtocolError:
                 self.bad += 1
                 continue
@@ -73,7 +88,15 @@ class RigEmulator:
         self.seq += 1
         if self.peer is not None:
             m = Measurement(self.seq, int((time.monotonic() - self._start) * 1e6), p, y, 0)
-            self.sock.sendto(encode_measurement(m), self.peer)
+            data = encode_measurement(m)
+            self.sock.sendto(self.signer.seal(data) if self.signer is not None else data, self.peer)
+
+    def dropped(self) -> dict[str, int]:
+        """Datagrams not taken, by reason."""
+        out = {"bad": self.bad, "foreign": self.foreign}
+        if self.verifier is not None:
+            out.update(self.verifier.counts())
+        return out
 
     def run(self, duration_s: float | None = None) -> None:
         """Step every period (absolute deadlines, no drift) until ``duration_s`` or KeyboardInterrupt."""
@@ -104,17 +127,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lock-yaw", action="store_true")
     ap.add_argument("--lock-pitch", action="store_true")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    ap.add_argument("--key-file", default="", help="shared key (HMAC-SHA256, mode 0600); without one only loopback may command")
     args = ap.parse_args(argv)
     try:
+        key = load_key(args.key_file) if args.key_file else None
         cal = Calibration(rest_voltage_v=args.rest_voltage, pitch_counts_per_rev=args.counts, yaw_counts_per_rev=args.counts)
         emu = RigEmulator(args.port, host=args.host, rate_hz=args.rate, model_file=args.model_file, calibration=cal,
-                          lock_yaw=args.lock_yaw, lock_pitch=args.lock_pitch)
+                          lock_yaw=args.lock_yaw, lock_pitch=args.lock_pitch, key=key)
     except (ValueError, OSError) as exc:
         print(f"emulator: {exc}", file=sys.stderr)
         return 2
-    print(f"listening on {emu.address[0]}:{emu.address[1]}", flush=True)
+    auth = f"authenticated with the key in {args.key_file}" if key else "no key: taking commands from loopback addresses only"
+    print(f"listening on {emu.address[0]}:{emu.address[1]} ({auth})", flush=True)
     emu.run(args.duration)
-    print(f"stopped: {emu.commands} commands, {emu.bad} bad datagrams", flush=True)
+    dropped = ", ".join(f"{v} {k}" for k, v in emu.dropped().items())
+    print(f"stopped: {emu.commands} commands; dropped {dropped}", flush=True)
     return 0
 
 

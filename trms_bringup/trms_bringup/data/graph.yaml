@@ -56,7 +56,7 @@ processes:
   rig_emulator:
     executable: trms-rig-emulator
     module: trms_sim.emulator
-    args: ["--port", "{trms_bridge.rig_port}", "--host", "127.0.0.1"]
+    args: ["--port", "{trms_bridge.rig_port}", "--host", "127.0.0.1", "--key-file", "{trms_bridge.key_file}"]
     ready: "listening on "
     description: a rig gateway in software (the nominal model behind the bridge's UDP protocol)
 

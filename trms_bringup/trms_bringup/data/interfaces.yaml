@@ -214,6 +214,11 @@ trms_bridge:
       range:
       - 0.001
       - 60.0
+    key_file:
+      type: string
+      default: ''
+      read_only: true
+      description: 'Shared key of the link (HMAC-SHA256; mode 0600); empty: not authenticated'
   publishers:
   - topic: /trms/state
     type: trms_interfaces/msg/PlantState

@@ -11,6 +11,10 @@ Safety: a non-finite command is rejected (the last good one holds), one outside 
 clipped, and a channel without a command for ``command_timeout_s`` gets 0 V (rotor at rest); the
 command is re-sent every ``keepalive_s`` so the gateway's own watchdog stays quiet while the loop
 runs. A datagram that is not a valid measurement is dropped and counted; a silent gateway is logged.
+With ``key_file`` (:mod:`trms_sim.link_auth`) every command carries an HMAC-SHA256 tag and a counter
+and only measurements with a valid tag and a new counter are taken (unauthenticated, replayed and
+stale ones are counted); a key file readable by others, a short key or a gateway address that cannot
+be resolved stop the node at start with the reason.
 """
 
 from __future__ import annotations
@@ -25,9 +29,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from trms_interfaces.msg import PlantState, RotorVoltage
+from trms_sim.link_auth import CMD_LABEL, MEAS_LABEL, AuthError, Signer, Verifier, is_loopback, load_key
 from trms_sim.nodes.runtime import declare, publisher_qos, run_node
 from trms_sim.plant import CHANNELS, CommandGate
-from trms_sim.rig_protocol import Calibration, Command, ProtocolError, decode_measurement, encode_command
+from trms_sim.rig_protocol import MEAS_SIZE, Calibration, Command, ProtocolError, decode_measurement, encode_command
 
 QOS_DEPTH = 50
 
@@ -53,6 +58,15 @@ class HardwareBridge(Node):
                                    float_range=(0.001, 10.0))
         self.measurement_timeout_s = declare(self, "measurement_timeout_s", 0.5, "Log a silent gateway after this long, s",
                                              read_only=True, float_range=(0.001, 60.0))
+        key_file = declare(self, "key_file", "", "Shared key of the link (HMAC-SHA256; mode 0600); empty: not authenticated",
+                           read_only=True)
+        key = load_key(key_file) if key_file else None  # KeyFileError (a ValueError) names the file and the reason
+        try:
+            socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+        except socket.gaierror as exc:
+            raise ValueError(f"parameter rig_host: {host!r} cannot be resolved ({exc.strerror})") from None
+        self.signer = Signer(key, CMD_LABEL) if key else None
+        self.verifier = Verifier(key, MEAS_LABEL) if key else None
         self.gate = CommandGate(timeout)
         self.rig = (host, port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -80,13 +94,15 @@ class HardwareBridge(Node):
         self._thread = threading.Thread(target=self._receive, name="trms_bridge_udp", daemon=True)
         self._thread.start()
         self._send()  # the gateway learns where to send measurements
-        self.get_logger().info(f"bridging to the rig's gateway at {host}:{port} (local port {self.sock.getsockname()[1]})")
+        auth = f"authenticated with the key in {key_file}" if key else (
+            "not authenticated (no key_file)" + ("" if is_loopback(host) else ": anyone on the network can feed or command this link"))
+        self.get_logger().info(f"bridging to the rig's gateway at {host}:{port} (local port {self.sock.getsockname()[1]}), {auth}")
 
     # --- gateway -> topics ----------------------------------------------------------------------
     def _receive(self) -> None:
         while self._running:
             try:
-                data = self.sock.recv(64)
+                data = self.sock.recv(256)
             except TimeoutError:
                 continue
             except OSError:
@@ -98,7 +114,15 @@ class HardwareBridge(Node):
         while self._inbox:
             data = self._inbox.popleft()
             try:
+                if self.verifier is not None:
+                    data = self.verifier.open(data, MEAS_SIZE)
                 m = decode_measurement(data)
+            except AuthError as exc:
+                dropped = sum(self.verifier.counts().values())
+                if dropped == 1 or dropped % 100 == 0:
+                    self.get_logger().warning(f"dropped a datagram that claims to be the gateway's: {exc.kind}: {exc} "
+                                              f"({self.verifier.counts()})")
+                continue
             except ProtocolError as exc:
                 self.bad_datagrams += 1
                 if self.bad_datagrams == 1 or self.bad_datagrams % 100 == 0:
@@ -145,7 +169,8 @@ class HardwareBridge(Node):
         cal = self.calibration
         self._cmd_seq += 1
         try:
-            self.sock.sendto(encode_command(Command(self._cmd_seq, cal.card_volts(u1), cal.card_volts(u2))), self.rig)
+            data = encode_command(Command(self._cmd_seq, cal.card_volts(u1), cal.card_volts(u2)))
+            self.sock.sendto(self.signer.seal(data) if self.signer is not None else data, self.rig)
         except OSError as exc:  # e.g. no route: keep running, say so
             self.get_logger().warning(f"cannot send to the gateway {self.rig[0]}:{self.rig[1]}: {exc}", throttle_duration_sec=5.0)
 
@@ -162,8 +187,9 @@ class HardwareBridge(Node):
         self._running = False
         self._thread.join(timeout=1.0)
         self.sock.close()
+        auth = f", dropped {self.verifier.counts()}" if self.verifier is not None else ""
         self.get_logger().info(f"bridge stopped: {self.measurements} measurements, {self.lost_measurements} lost, "
-                               f"{self.bad_datagrams} bad datagrams")
+                               f"{self.bad_datagrams} bad datagrams{auth}")
         super().destroy_node()
 
 

@@ -4,6 +4,7 @@ trms_bridge:
   ros__parameters:
     rig_host: 127.0.0.1
     rig_port: 5600
+    key_file: ""          # the link's shared key (HMAC-SHA256, mode 0600); the rig's gateway needs the same key
     rest_voltage_v: 2.5
     pitch_counts_per_rev: 4096
     yaw_counts_per_rev: 4096
