@@ -9,7 +9,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={package_name: ["data/*.yaml", "data/params/*.yaml"]},
+    package_data={package_name: ["data/*.yaml", "data/*.json", "data/params/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -30,6 +30,7 @@ setup(
             "trms-experiment = trms_bringup.experiments:main",
             "trms-tune = trms_bringup.tune:main",
             "trms-bringup = trms_bringup.bringup:main",
+            "live_view = trms_bringup.live_view:main",
             "trms-param = trms_bringup.param:main",
             "trms-bag = trms_bringup.bag_cli:main",
             "trms-topic = trms_bringup.topic:main",

@@ -35,7 +35,7 @@ from trms_bringup.launch import isolated_env
 
 __all__ = ["Bringup", "BringupError", "main"]
 
-STOP_ORDER = ("setpoint_generator", "pitch_controller", "yaw_controller", "player", "recorder", "simulator", "bridge")
+STOP_ORDER = ("live_view", "setpoint_generator", "pitch_controller", "yaw_controller", "player", "recorder", "simulator", "bridge")
 UP_TIMEOUT_S = 60.0
 RUN_MARKER = "TRMS_BRINGUP_RUN"  # environment variable naming the run's log folder in each of its processes
 STOP_TIMEOUT_S = 10.0
@@ -275,6 +275,8 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--duration", type=float, default=None, metavar="S",
                     help="stop after S seconds (wall time; plant time in sim_lockstep); default: until Ctrl-C")
     ap.add_argument("--processes", action="store_true", help="a process per node even where the configuration composes them")
+    ap.add_argument("--live-view", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+                    help="serve the graph to Foxglove on ws://localhost:PORT (default 8765)")
     ap.add_argument("--isolated", action="store_true", help="run on a private DDS domain (localhost only) instead of the caller's")
     ap.add_argument("--logs", type=Path, default=None,
                     help="folder for the node logs (default: DIR-logs with --record, else a temporary folder)")
@@ -291,7 +293,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.duration is not None and not args.duration > 0:
             raise GraphError(f"--duration must be positive, got {args.duration:g}")
         desc = load_description()
-        plan = resolve(desc, args.config, args.set, load_interfaces(), record=args.record, processes=args.processes)
+        plan = resolve(desc, args.config, args.set, load_interfaces(), record=args.record, processes=args.processes,
+                       live_view=args.live_view)
         if args.record is not None:
             if args.record.exists() and not args.overwrite:
                 raise GraphError(f"--record {args.record}: the folder exists (give --overwrite to replace it, "

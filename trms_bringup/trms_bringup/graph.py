@@ -226,17 +226,20 @@ def check_value(node_name: str, param: str, value: Any, interfaces: dict[str, An
 
 
 def resolve(desc: Description, config_name: str, sets: list[str] | None = None, interfaces: dict[str, Any] | None = None,
-            record: Path | None = None, processes: bool = False) -> Plan:
+            record: Path | None = None, processes: bool = False, live_view: int | None = None) -> Plan:
     """The nodes and processes ``config_name`` starts, with ``sets`` (``NODE.PARAM=VALUE``) applied.
 
-    ``record``: add the recorder node writing that new bag folder. ``processes``: a process per node
-    even when the configuration composes them. GraphError for an unknown configuration, a node not in
-    it, an unknown parameter, a value of the wrong type, or a required parameter left unset.
+    ``record``: add the recorder node writing that new bag folder. ``live_view``: add the live-view
+    node on that port. ``processes``: a process per node even when the configuration composes them.
+    GraphError for an unknown configuration, a node not in it, an unknown parameter, a value of the
+    wrong type, or a required parameter left unset.
     """
     config = desc.configuration(config_name)
     nodes = [PlannedNode(desc.nodes[key], [PARAMS_DIR / f for f in files]) for key, files in config.nodes.items()]
     if record is not None:
         nodes.append(PlannedNode(desc.nodes["recorder"], [PARAMS_DIR / "recorder.yaml"], {"bag_path": str(record)}))
+    if live_view is not None:
+        nodes.append(PlannedNode(desc.nodes["live_view"], [], {"port": int(live_view)}))
     by_name = {n.decl.name: n for n in nodes}
     for text in sets or []:
         node_name, param, value = parse_set(text)

@@ -34,6 +34,7 @@ START_ARGS: dict[str, dict[str, Any]] = {
     "pitch_controller": {"axis": "pitch"},
     "yaw_controller": {"axis": "yaw"},
     "recorder": {"autostart": False},
+    "live_view": {"port": 0},
 }
 
 

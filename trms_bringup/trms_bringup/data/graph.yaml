@@ -51,6 +51,12 @@ nodes:
     executable: player
     module: trms_identification.nodes.player
     description: replays a bag's topics with their recorded timing
+  live_view:
+    name: trms_live_view
+    package: trms_bringup
+    executable: live_view
+    module: trms_bringup.live_view
+    description: the running graph in Foxglove (WebSocket, ws://localhost:8765), controllers' parameters included
 
 processes:
   rig_emulator:

@@ -733,3 +733,44 @@ trms_player:
     qos: reliable, volatile, keep_last 1000
   subscriptions: []
   services: []
+trms_live_view:
+  key: live_view
+  package: trms_bringup
+  executable: live_view
+  description: the running graph in Foxglove (WebSocket, ws://localhost:8765), controllers' parameters included
+  parameters:
+    host:
+      type: string
+      default: 127.0.0.1
+      read_only: true
+      description: 'Address the WebSocket server binds to (127.0.0.1: this machine only)'
+    port:
+      type: integer
+      default: 0
+      read_only: true
+      description: 'WebSocket port (0: any free one, logged)'
+      given_by_graph: true
+      range:
+      - 0
+      - 65535
+  publishers: []
+  subscriptions:
+  - topic: /trms/controller/pitch/status
+    type: trms_interfaces/msg/ControllerStatus
+    qos: best_effort, volatile, keep_last 100
+  - topic: /trms/controller/yaw/status
+    type: trms_interfaces/msg/ControllerStatus
+    qos: best_effort, volatile, keep_last 100
+  - topic: /trms/rotor_voltage
+    type: trms_interfaces/msg/RotorVoltage
+    qos: best_effort, volatile, keep_last 100
+  - topic: /trms/setpoint/pitch
+    type: trms_interfaces/msg/AxisSetpoint
+    qos: best_effort, volatile, keep_last 100
+  - topic: /trms/setpoint/yaw
+    type: trms_interfaces/msg/AxisSetpoint
+    qos: best_effort, volatile, keep_last 100
+  - topic: /trms/state
+    type: trms_interfaces/msg/PlantState
+    qos: best_effort, volatile, keep_last 100
+  services: []

@@ -1,0 +1,119 @@
+"""The live view as Foxglove sees it: a WebSocket client speaking the Foxglove protocol to a running graph."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from websockets.sync.client import connect
+
+pytestmark = pytest.mark.ros
+BIN = Path(sys.executable).parent
+PROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+def _env(domain_id: int) -> dict[str, str]:
+    import os
+
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+
+
+def _advertised(ws) -> dict[str, int]:
+    chans: dict[str, int] = {}
+    deadline = time.monotonic() + 10
+    while len(chans) < 6 and time.monotonic() < deadline:
+        m = ws.recv(timeout=10)
+        if isinstance(m, str) and json.loads(m)["op"] == "advertise":
+            chans.update({c["topic"]: c["id"] for c in json.loads(m)["channels"]})
+    return chans
+
+
+def _replies(ws, ids: set[str], seconds: float = 15.0) -> list[dict]:
+    out, deadline = [], time.monotonic() + seconds
+    while time.monotonic() < deadline and not ids <= {r.get("id") for r in out if r["op"] == "parameterValues"}:
+        m = ws.recv(timeout=seconds)
+        if isinstance(m, str):
+            out.append(json.loads(m))
+    return out
+
+
+def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_id):
+    env = _env(domain_id)
+    out = tmp_path / "bringup.out"
+    proc = subprocess.Popen([str(BIN / "trms-bringup"), "sim", "--duration", "40", "--live-view", "0"], env=env, cwd=tmp_path,
+                            stdout=out.open("w"), stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 90
+        while not (m := re.search(r"live view on ws://127\.0\.0\.1:(\d+)", out.read_text(errors="replace"))) or \
+                "[trms-bringup] up:" not in out.read_text(errors="replace"):
+            assert proc.poll() is None and time.monotonic() < deadline, out.read_text(errors="replace")[-3000:]
+            time.sleep(0.1)
+        url = f"ws://127.0.0.1:{m.group(1)}"
+        with connect(url, subprotocols=PROTOCOLS, open_timeout=10) as garbage:  # a client that sends nonsense is dropped
+            garbage.send("{not json")
+            garbage.send(b"\xff\x00\x01")
+        with connect(url, subprotocols=PROTOCOLS, open_timeout=10) as ws:
+            chans = _advertised(ws)
+            assert {"/trms/state", "/trms/rotor_voltage", "/trms/setpoint/pitch", "/trms/controller/pitch/status"} <= set(chans)
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": chans["/trms/state"]}]}))
+            states, t0 = [], time.monotonic()
+            while time.monotonic() - t0 < 3.0:
+                msg = ws.recv(timeout=5)
+                if isinstance(msg, bytes) and msg[0] == 1 and int.from_bytes(msg[1:5], "little") == 7:
+                    states.append(json.loads(msg[13:]))
+            stamps = [s["t"] for s in states]
+            assert 200 <= len(states) <= 400  # the plant's 100 Hz, decodable, in order
+            assert stamps == sorted(stamps) and all(abs(s["pitch"]) < 1.0 for s in states)
+            ws.send(json.dumps({"op": "setParameters", "id": "ok",
+                                "parameters": [{"name": "/trms_pitch_controller.kp", "value": 2}]}))
+            ws.send(json.dumps({"op": "setParameters", "id": "bad",
+                                "parameters": [{"name": "/trms_pitch_controller.lambda", "value": 3.0}]}))
+            ws.send(json.dumps({"op": "getParameters", "id": "get", "parameterNames": ["/trms_yaw_controller.kd"]}))
+            replies = _replies(ws, {"ok", "bad", "get"})
+        values = {r["id"]: {p["name"]: p["value"] for p in r["parameters"]} for r in replies if r["op"] == "parameterValues"}
+        assert values["ok"]["/trms_pitch_controller.kp"] == 2.0
+        assert values["bad"]["/trms_pitch_controller.lambda"] != 3.0  # unchanged
+        assert any(r["op"] == "status" and r.get("id") == "bad" and "lambda must lie in (0, 2]" in r["message"] for r in replies)
+        assert isinstance(values["get"]["/trms_yaw_controller.kd"], float)
+        got = subprocess.run([str(BIN / "trms-param"), "get", "/trms_pitch_controller", "kp"], env=env, capture_output=True, text=True,
+                             timeout=60)
+        assert "Double value is: 2.0" in got.stdout  # the gain reached the controller node
+        assert proc.poll() is None  # the garbage client disturbed nothing
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait(timeout=30)
+    assert proc.returncode == 0, out.read_text(errors="replace")[-3000:]
+
+
+def test_a_live_view_port_in_use_stops_the_node_with_the_reason(graph):
+    import socket
+
+    from trms_bringup.launch import NodeSpec
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        graph.start(NodeSpec("trms_bringup.live_view", "live_view", {"port": port}))
+        assert graph.wait("live_view", 60) == 1
+    assert f"live view: cannot serve on 127.0.0.1:{port}" in graph.log_text("live_view")
+
+
+def test_the_shipped_layout_plots_topics_the_live_view_serves():
+    from importlib import resources
+
+    from trms_bringup.live_view import TOPICS
+
+    layout = json.loads((resources.files("trms_bringup") / "data" / "foxglove_layout.json").read_text())
+    paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]
+    assert paths and all(p.rsplit(".", 1)[0] in TOPICS for p in paths)
+    for p in paths:
+        topic, field = p.rsplit(".", 1)
+        assert field in TOPICS[topic][1] or field == "value"
+    assert any(k.startswith("Parameters!") for k in layout["configById"])
