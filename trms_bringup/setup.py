@@ -35,6 +35,7 @@ setup(
             "trms-bag = trms_bringup.bag_cli:main",
             "trms-topic = trms_bringup.topic:main",
             "trms-tune-payoff = trms_bringup.payoff:main",
+            "trms-fault-study = trms_bringup.faults:main",
         ],
     },
 )

@@ -26,6 +26,7 @@ setup(
             "simulator = trms_sim.nodes.simulator:main",
             "bridge = trms_sim.nodes.bridge:main",
             "trms-rig-emulator = trms_sim.emulator:main",
+            "trms-udp-proxy = trms_sim.udp_proxy:main",
             "trms-open-loop-figures = trms_sim.figures:main",
         ],
     },

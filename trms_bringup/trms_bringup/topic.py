@@ -40,18 +40,21 @@ def message_to_dict(msg: Any) -> Any:
     return msg
 
 
-def discover_topics(node: Any, executor: Any, max_s: float = 6.0, quiet_s: float = 1.0, min_s: float = 1.5,
+def discover_topics(node: Any, executor: Any, max_s: float = 8.0, quiet_s: float = 1.5, min_s: float = 2.5,
                     stop: Any = lambda: False) -> dict[str, list[str]]:
-    """Topic -> types in the ROS graph once discovery has settled: nothing new for ``quiet_s`` (after at
-    least ``min_s``), at most ``max_s``. Discovery of other processes takes a moment and comes piecemeal."""
+    """Topic -> types in the ROS graph once discovery has settled: other nodes seen and nothing new for
+    ``quiet_s`` (after at least ``min_s``), at most ``max_s``. Discovery of other processes takes a moment
+    and comes piecemeal (on a loaded machine, seconds): a topic list taken too early misses most of it."""
     started = stable_since = time.monotonic()
     seen: dict[str, list[str]] = {}
+    nodes: set[tuple[str, str]] = set()
     while time.monotonic() - started < max_s and not stop():
         executor.spin_once(timeout_sec=0.1)
         now = dict(node.get_topic_names_and_types())
-        if now != seen:
-            seen, stable_since = now, time.monotonic()
-        elif time.monotonic() - started > min_s and time.monotonic() - stable_since > quiet_s:
+        now_nodes = set(node.get_node_names_and_namespaces())
+        if now != seen or now_nodes != nodes:
+            seen, nodes, stable_since = now, now_nodes, time.monotonic()
+        elif (len(nodes) > 1 and time.monotonic() - started > min_s and time.monotonic() - stable_since > quiet_s):
             break
     return seen
 

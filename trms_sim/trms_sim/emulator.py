@@ -51,6 +51,7 @@ class RigEmulator:
         self.verifier = Verifier(key, CMD_LABEL) if key else None
         self.signer = Signer(key, MEAS_LABEL) if key else None
         self.commands = 0
+        self.watchdog = False  # the rotors are at rest because commands stopped
         self.seq = 0
         self._start = time.monotonic()
 
@@ -81,8 +82,13 @@ class RigEmulator:
         cal = self.calibration
         if self.last_command_s is None or time.monotonic() - self.last_command_s > self.command_timeout_s:
             v = (cal.rest_voltage_v, cal.rest_voltage_v)  # watchdog: rotors at rest
+            if self.last_command_s is not None and not self.watchdog:
+                self.watchdog = True
+                print(f"watchdog: no command for {self.command_timeout_s:g} s, rotors at rest "
+                      f"(t = {time.monotonic() - self._start:.3f} s)", flush=True)
         else:
             v = self.v
+            self.watchdog = False
         r = self.plant.step(cal.model_volts(v[0]), cal.model_volts(v[1]))
         p, y = cal.counts(r.pitch, r.yaw)
         self.seq += 1

@@ -80,6 +80,7 @@ class HardwareBridge(Node):
         self.create_timer(self.keepalive_s, self._on_keepalive)
         self.bad_datagrams = 0
         self.lost_measurements = 0
+        self.late_measurements = 0  # arrived after a newer one (a reordering link): not published
         self.measurements = 0
         self._seq = 0  # of the last measurement
         self._cmd_seq = 0
@@ -128,8 +129,14 @@ class HardwareBridge(Node):
                 if self.bad_datagrams == 1 or self.bad_datagrams % 100 == 0:
                     self.get_logger().warning(f"dropped a datagram from the gateway: {exc} ({self.bad_datagrams} so far)")
                 continue
-            if self.measurements and m.seq != (self._seq + 1) & 0xFFFFFFFF:
-                self.lost_measurements += (m.seq - self._seq - 1) & 0xFFFFFFFF
+            if self.measurements:
+                ahead = (m.seq - self._seq) & 0xFFFFFFFF
+                if ahead == 0 or ahead > 0x7FFFFFFF:  # a late (reordered) or repeated one: older than what was published
+                    self.late_measurements += 1
+                    if ahead:
+                        self.lost_measurements -= 1  # it was counted missing when a newer one came first
+                    continue
+                self.lost_measurements += ahead - 1
             self._seq = m.seq
             self.measurements += 1
             self._last_arrival = time.monotonic()
@@ -189,7 +196,7 @@ class HardwareBridge(Node):
         self.sock.close()
         auth = f", dropped {self.verifier.counts()}" if self.verifier is not None else ""
         self.get_logger().info(f"bridge stopped: {self.measurements} measurements, {self.lost_measurements} lost, "
-                               f"{self.bad_datagrams} bad datagrams{auth}")
+                               f"{self.bad_datagrams} bad datagrams, {self.late_measurements} late{auth}")
         super().destroy_node()
 
 
