@@ -23,13 +23,16 @@ def _env(domain_id: int) -> dict[str, str]:
     return dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
 
 
-def _advertised(ws) -> dict[str, int]:
+def _advertised(ws, schemas: dict | None = None) -> dict[str, int]:
     chans: dict[str, int] = {}
     deadline = time.monotonic() + 10
-    while len(chans) < 6 and time.monotonic() < deadline:
+    while len(chans) < 7 and time.monotonic() < deadline:
         m = ws.recv(timeout=10)
         if isinstance(m, str) and json.loads(m)["op"] == "advertise":
-            chans.update({c["topic"]: c["id"] for c in json.loads(m)["channels"]})
+            for c in json.loads(m)["channels"]:
+                chans[c["topic"]] = c["id"]
+                if schemas is not None:
+                    schemas[c["topic"]] = c.get("schemaName")
     return chans
 
 
@@ -58,14 +61,24 @@ def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_i
             garbage.send("{not json")
             garbage.send(b"\xff\x00\x01")
         with connect(url, subprotocols=PROTOCOLS, open_timeout=10) as ws:
-            chans = _advertised(ws)
+            schemas: dict = {}
+            chans = _advertised(ws, schemas)
             assert {"/trms/state", "/trms/rotor_voltage", "/trms/setpoint/pitch", "/trms/controller/pitch/status"} <= set(chans)
-            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": chans["/trms/state"]}]}))
-            states, t0 = [], time.monotonic()
+            assert schemas["/tf"] == "foxglove.FrameTransforms"  # the beam's joints for the 3D panel
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": chans["/trms/state"]},
+                                                                     {"id": 8, "channelId": chans["/tf"]}]}))
+            ws.send(json.dumps({"op": "fetchAsset", "uri": "package://trms_bringup/urdf/trms.urdf", "requestId": 5}))
+            states, frames, asset, t0 = [], 0, None, time.monotonic()
             while time.monotonic() - t0 < 3.0:
                 msg = ws.recv(timeout=5)
                 if isinstance(msg, bytes) and msg[0] == 1 and int.from_bytes(msg[1:5], "little") == 7:
                     states.append(json.loads(msg[13:]))
+                elif isinstance(msg, bytes) and msg[0] == 1 and int.from_bytes(msg[1:5], "little") == 8:
+                    frames += 1
+                elif isinstance(msg, bytes) and msg[0] == 4:  # fetch-asset response: id, status, error length, error, data
+                    asset = msg
+            assert frames >= 0.9 * len(states)
+            assert asset is not None and int.from_bytes(asset[1:5], "little") == 5 and asset[5] == 0 and b"<robot" in asset
             stamps = [s["t"] for s in states]
             assert 200 <= len(states) <= 400  # the plant's 100 Hz, decodable, in order
             assert stamps == sorted(stamps) and all(abs(s["pitch"]) < 1.0 for s in states)
@@ -103,6 +116,18 @@ def test_a_live_view_port_in_use_stops_the_node_with_the_reason(graph):
         graph.start(NodeSpec("trms_bringup.live_view", "live_view", {"port": port}))
         assert graph.wait("live_view", 60) == 1
     assert f"live view: cannot serve on 127.0.0.1:{port}" in graph.log_text("live_view")
+
+
+def test_the_joints_lift_the_main_rotor_with_positive_pitch_and_turn_with_yaw():
+    import math
+
+    from trms_bringup.live_view import frame_transforms, joint_rotations
+
+    (yx, yy, yz, yw), (x, y, z, w) = joint_rotations(0.2, 0.5)
+    # the beam's +x end (the main rotor) rotated by the pitch joint: its height is sin(pitch)
+    assert 2.0 * (x * z - w * y) == pytest.approx(math.sin(0.2))
+    assert 2.0 * math.atan2(yz, yw) == pytest.approx(0.5) and yx == yy == 0.0
+    assert frame_transforms(0.2, 0.5, 1, 0) is not None  # the SDK takes them
 
 
 def test_the_shipped_layout_plots_topics_the_live_view_serves():

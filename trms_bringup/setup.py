@@ -9,7 +9,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={package_name: ["data/*.yaml", "data/*.json", "data/params/*.yaml"]},
+    package_data={package_name: ["data/*.yaml", "data/*.json", "data/*.urdf", "data/params/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -8,8 +8,11 @@ Serves the TRMS topics (``/trms/state``, ``/trms/rotor_voltage``, ``/trms/setpoi
 messages' header stamps, and the controllers' tunable parameters through the server's parameter
 capability, as ``/trms_pitch_controller.kp`` and so on: a read asks the node's parameter service, a
 write goes to the node's ``set_parameters`` and a refusal comes back as the unchanged value and an
-error status naming the node's reason. Binds to 127.0.0.1 unless ``host`` says otherwise; a port in
-use stops the node at start with the reason. ``trms_bringup/data/foxglove_layout.json`` is a layout
+error status naming the node's reason. ``/tf`` carries the beam's yaw and pitch joints
+(``foxglove.FrameTransforms``) and the server hands out the beam's URDF at
+``package://trms_bringup/urdf/trms.urdf``, so the 3D panel shows the beam move. Binds to 127.0.0.1
+unless ``host`` says otherwise; a port in use stops the node at start with the reason.
+``trms_bringup/data/foxglove_layout.json`` is a layout
 with the plots of pitch, yaw, set-points and voltages.
 """
 
@@ -74,10 +77,13 @@ class LiveView(Node):
                                      data=json.dumps(_schema(msgtype, fields, cls())).encode())
             self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="json")
             self.create_subscription(cls, topic, self._forward(topic, fields), qos)
+        from foxglove.channels import FrameTransformsChannel
+
+        self.tf = FrameTransformsChannel("/tf")  # the beam's joints, for the 3D panel with the shipped URDF
         self._params = _ParameterBridge(self)
         try:
             self.server = foxglove.start_server(name="trms", host=host, port=port, server_listener=self._params,
-                                                capabilities=[foxglove.Capability.Parameters])
+                                                capabilities=[foxglove.Capability.Parameters], asset_handler=_asset)
         except Exception as exc:  # the SDK raises its own error for a port in use
             raise ValueError(f"live view: cannot serve on {host}:{port} ({exc})") from None
         self._params.server = self.server
@@ -86,17 +92,52 @@ class LiveView(Node):
 
     def _forward(self, topic: str, fields: tuple[str, ...]):
         channel = self.channels[topic]
+        joints = topic == "/trms/state"
 
         def cb(msg: Any) -> None:
             t = seconds_from_stamp(msg.header.stamp)
             data = {"t": t, **{f: getattr(msg, f) for f in fields}}
             channel.log(data, log_time=int(t * 1e9))
+            if joints:
+                self.tf.log(frame_transforms(msg.pitch, msg.yaw, msg.header.stamp.sec, msg.header.stamp.nanosec), log_time=int(t * 1e9))
         return cb
 
     def destroy_node(self) -> None:
         self.server.stop()
         self._params.close()
         super().destroy_node()
+
+
+URDF_URI = "package://trms_bringup/urdf/trms.urdf"
+
+
+def _asset(uri: str) -> bytes | None:
+    """The server's assets: the beam's URDF (Foxglove's 3D panel: add a URDF layer with URDF_URI)."""
+    if uri == URDF_URI:
+        from importlib import resources
+
+        return (resources.files("trms_bringup") / "data" / "trms.urdf").read_bytes()
+    return None
+
+
+def joint_rotations(pitch_rad: float, yaw_rad: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Quaternions (x, y, z, w) of the URDF's joints: yaw about z, pitch about -y (positive pitch lifts the main rotor at +x)."""
+    import math
+
+    return ((0.0, 0.0, math.sin(yaw_rad / 2), math.cos(yaw_rad / 2)), (0.0, -math.sin(pitch_rad / 2), 0.0, math.cos(pitch_rad / 2)))
+
+
+def frame_transforms(pitch_rad: float, yaw_rad: float, sec: int, nanosec: int) -> Any:
+    """world -> yaw_link (0.5 m up the tower) -> beam, as the URDF's joints (a ``foxglove.FrameTransforms``)."""
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+
+    ts = Timestamp(sec=sec, nsec=nanosec)
+    (yx, yy, yz, yw), (px, py, pz, pw) = joint_rotations(pitch_rad, yaw_rad)
+    yaw = FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="yaw_link", translation=Vector3(x=0.0, y=0.0, z=0.5),
+                         rotation=Quaternion(x=yx, y=yy, z=yz, w=yw))
+    beam = FrameTransform(timestamp=ts, parent_frame_id="yaw_link", child_frame_id="beam", translation=Vector3(x=0.0, y=0.0, z=0.0),
+                          rotation=Quaternion(x=px, y=py, z=pz, w=pw))
+    return FrameTransforms(transforms=[yaw, beam])
 
 
 class _ParameterBridge:
