@@ -9,12 +9,12 @@ from trms_bringup.faults import controller_killed, link_fault
 pytestmark = pytest.mark.ros
 
 
-def test_the_pitch_loop_holds_through_a_lossy_link_and_counts_the_loss(tmp_path):
-    r = link_fault(tmp_path / "loss", "link: loss", ["--drop", "0.2", "--seed", "2"], duration_s=10.0)
+def test_the_pitch_loop_holds_through_a_lossy_link_and_counts_the_loss(tmp_path, domain_id):
+    r = link_fault(tmp_path / "loss", "link: loss", ["--drop", "0.2", "--seed", "2"], duration_s=10.0, domain_id=domain_id)
     assert r["rms_error_rad"] < 0.02  # still at its set-point
     assert 0.1 * r["measurements"] < r["lost_measurements"] < 0.4 * r["measurements"]  # about a fifth, counted from the sequence
 
 
-def test_a_killed_controller_leaves_the_rotor_at_0_volt_within_the_command_timeout(tmp_path):
-    r = controller_killed(tmp_path / "controller", at_s=2.0)
+def test_a_killed_controller_leaves_the_rotor_at_0_volt_within_the_command_timeout(tmp_path, domain_id):
+    r = controller_killed(tmp_path / "controller", at_s=2.0, domain_id=domain_id)
     assert r["simulator_kept_running"] and 0.4 <= r["time_to_0V_s"] <= 1.0  # command_timeout_s = 0.5 s

@@ -17,7 +17,8 @@ what data was lost.
 - **recorder at 1 kHz**: a publisher sends 1000 stamped states per second for ``--recorder-s`` s to
   the recorder node; how many reached the bag.
 
-Writes ``faults.json`` and ``faults.md`` (the README's table).
+Writes ``faults.json`` and ``faults.md`` (the README's table). Each scenario takes ``domain_id``
+(default: a random private one), so a test can keep it apart from the tests beside it.
 """
 
 from __future__ import annotations
@@ -113,10 +114,10 @@ def _stop(*procs: subprocess.Popen | None) -> None:
                 p.kill()
 
 
-def link_fault(folder: Path, label: str, proxy_args: list[str], duration_s: float = 16.0) -> dict[str, Any]:
+def link_fault(folder: Path, label: str, proxy_args: list[str], duration_s: float = 16.0, domain_id: int | None = None) -> dict[str, Any]:
     """The pitch loop through a faulty link; errors over the second half, lost measurements."""
     folder.mkdir(parents=True, exist_ok=True)
-    env = isolated_env()
+    env = isolated_env(domain_id)
     graph = Graph(folder / "logs", env)
     client = _Client(int(env["ROS_DOMAIN_ID"]))
     emu = proxy = None
@@ -142,10 +143,10 @@ def link_fault(folder: Path, label: str, proxy_args: list[str], duration_s: floa
             "lost_measurements": int(m.group(2)) if m else -1, "late_measurements": int(m.group(3)) if m else -1, "proxy": proxy_line}
 
 
-def gateway_killed(folder: Path, at_s: float = 6.0) -> dict[str, Any]:
+def gateway_killed(folder: Path, at_s: float = 6.0, domain_id: int | None = None) -> dict[str, Any]:
     """SIGKILL the emulator mid-run; the time until the bridge says the gateway is silent."""
     folder.mkdir(parents=True, exist_ok=True)
-    env = isolated_env()
+    env = isolated_env(domain_id)
     graph = Graph(folder / "logs", env)
     emu, _, port = _rig(folder, graph, None)
     try:
@@ -164,10 +165,10 @@ def gateway_killed(folder: Path, at_s: float = 6.0) -> dict[str, Any]:
             "bridge_kept_running": alive}
 
 
-def bridge_killed(folder: Path, at_s: float = 6.0) -> dict[str, Any]:
+def bridge_killed(folder: Path, at_s: float = 6.0, domain_id: int | None = None) -> dict[str, Any]:
     """SIGKILL the bridge while it drives the emulator; the time until the emulator's watchdog rests the rotors."""
     folder.mkdir(parents=True, exist_ok=True)
-    env = isolated_env()
+    env = isolated_env(domain_id)
     graph = Graph(folder / "logs", env)
     emu, _, port = _rig(folder, graph, None)
     try:
@@ -185,10 +186,10 @@ def bridge_killed(folder: Path, at_s: float = 6.0) -> dict[str, Any]:
     return {"fault": "bridge killed mid-run (SIGKILL)", "injected": f"at {at_s:g} s", "time_to_0V_s": rest}
 
 
-def controller_killed(folder: Path, at_s: float = 6.0) -> dict[str, Any]:
+def controller_killed(folder: Path, at_s: float = 6.0, domain_id: int | None = None) -> dict[str, Any]:
     """SIGKILL the pitch controller while the simulator runs in real time; the time until the state shows 0 V."""
     folder.mkdir(parents=True, exist_ok=True)
-    env = isolated_env()
+    env = isolated_env(domain_id)
     graph = Graph(folder / "logs", env)
     client = _Client(int(env["ROS_DOMAIN_ID"]))
     try:
@@ -209,7 +210,7 @@ def controller_killed(folder: Path, at_s: float = 6.0) -> dict[str, Any]:
             "time_to_0V_s": zero, "simulator_kept_running": alive}
 
 
-def recorder_1khz(folder: Path, seconds: float = 60.0) -> dict[str, Any]:
+def recorder_1khz(folder: Path, seconds: float = 60.0, domain_id: int | None = None) -> dict[str, Any]:
     """1000 stamped states a second to the recorder node; how many reached the bag."""
     import rclpy
 
@@ -219,7 +220,7 @@ def recorder_1khz(folder: Path, seconds: float = 60.0) -> dict[str, Any]:
     from trms_sim.nodes.runtime import publisher_qos, stamp_from_seconds
 
     folder.mkdir(parents=True, exist_ok=True)
-    env = isolated_env()
+    env = isolated_env(domain_id)
     graph = Graph(folder / "logs", env)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
