@@ -259,7 +259,6 @@ class Bringup:
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
-    desc = None
     try:
         desc = load_description()
         configs = ", ".join(f"{k} ({c.description})" for k, c in desc.configurations.items())

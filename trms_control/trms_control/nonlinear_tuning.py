@@ -23,7 +23,7 @@ import numpy as np
 
 from .batch_loop import closed_loop_nonlinear, law_table
 from .controller import ControllerConfig, ControllerConfigError, Mode, _trim_voltage
-from .optimize import FAILURE_COST, METHODS, OptimResult, nelder_mead
+from .optimize import FAILURE_COST, METHODS, OptimResult, search
 from .tuning import CRITERIA, DEFAULT_BOUNDS
 
 __all__ = ["StepProfile", "DEFAULT_PROFILE", "NonlinearProblem", "NonlinearResult", "tune_nonlinear", "profile_metrics"]
@@ -259,14 +259,8 @@ def tune_nonlinear(problem: NonlinearProblem, method: str = "pso", *, seed: int 
         raise ValueError(f"method: {method!r} is not one of {tuple(METHODS)}")
     lo, hi = problem.box()
     start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
-    if method == "pso":
-        res = METHODS[method](problem.cost, lo, hi, particles=population, iterations=iterations, seed=seed, progress=progress,
-                              batch=problem.batch_cost, start=start)
-    elif method == "ga":
-        res = METHODS[method](problem.cost, lo, hi, population=population, generations=iterations, seed=seed, progress=progress,
-                              batch=problem.batch_cost)
-    else:
-        res = nelder_mead(problem.cost, lo, hi, x0=start, evaluations=(iterations + 1) * population, progress=progress)
+    res = search(method, problem.cost, problem.batch_cost, lo, hi, seed=seed, iterations=iterations, population=population, x0=start,
+                 pso_start=start, progress=progress)
     states, _, _ = problem.simulate(res.x[None, :])
     m = {k: float(v[0]) for k, v in profile_metrics(problem.t, states, problem.profile).items()}
     values = dict(zip(problem.names, (float(v) for v in res.x)))

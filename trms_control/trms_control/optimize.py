@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize as _sp
 
-__all__ = ["OptimResult", "pso", "ga", "nelder_mead", "METHODS"]
+__all__ = ["OptimResult", "pso", "ga", "nelder_mead", "METHODS", "search"]
 
 FAILURE_COST = 1e3
 
@@ -181,3 +181,17 @@ def nelder_mead(f: Callable[[np.ndarray], float], lo, hi, *, x0=None, evaluation
 
 
 METHODS = {"pso": pso, "ga": ga, "nm": nelder_mead}
+
+
+def search(method: str, f: Callable[[np.ndarray], float], batch: Callable[[np.ndarray], np.ndarray] | None, lo, hi, *,
+           seed: int = 0, iterations: int = 20, population: int = 20, x0: np.ndarray | None = None,
+           pso_start: np.ndarray | None = None, progress: Callable[[int], None] | None = None) -> OptimResult:
+    """One tuner's search with the thesis's budget: ``iterations`` of ``population`` for PSO and GA (whole
+    populations through ``batch``), as many evaluations for Nelder-Mead from ``x0``; ``pso_start`` joins PSO's first swarm."""
+    if method == "pso":
+        return pso(f, lo, hi, particles=population, iterations=iterations, seed=seed, progress=progress, batch=batch, start=pso_start)
+    if method == "ga":
+        return ga(f, lo, hi, population=population, generations=iterations, seed=seed, progress=progress, batch=batch)
+    if method == "nm":
+        return nelder_mead(f, lo, hi, x0=x0, evaluations=(iterations + 1) * population, progress=progress)
+    raise ValueError(f"method: {method!r} is not one of {tuple(METHODS)}")

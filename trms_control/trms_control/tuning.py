@@ -25,7 +25,7 @@ import numpy as np
 
 from .controller import ControllerConfig, ControllerConfigError, Mode, PIDController
 from .metrics import StepMetrics, iae, integral_criteria, ise, itae, itse, step_metrics
-from .optimize import FAILURE_COST, METHODS, OptimResult, nelder_mead
+from .optimize import FAILURE_COST, METHODS, OptimResult, search
 
 __all__ = ["CRITERIA", "THESIS_BOUNDS", "DEFAULT_BOUNDS", "LoopModel", "TuningProblem", "TuningResult", "tune",
            "controller_parameters", "parse_bounds", "criterion_rows"]
@@ -174,15 +174,9 @@ def tune(problem: TuningProblem, method: str = "pso", *, seed: int = 0, iteratio
         raise ValueError(f"method: {method!r} is not one of {tuple(METHODS)}")
     lo = np.array([problem.bounds[n][0] for n in problem.names], float)
     hi = np.array([problem.bounds[n][1] for n in problem.names], float)
-    if method == "pso":
-        res = METHODS[method](problem.cost, lo, hi, particles=population, iterations=iterations, seed=seed, progress=progress,
-                              batch=problem.batch_cost)
-    elif method == "ga":
-        res = METHODS[method](problem.cost, lo, hi, population=population, generations=iterations, seed=seed, progress=progress,
-                              batch=problem.batch_cost)
-    else:
-        start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
-        res = nelder_mead(problem.cost, lo, hi, x0=start, evaluations=(iterations + 1) * population, progress=progress)
+    start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
+    res = search(method, problem.cost, problem.batch_cost, lo, hi, seed=seed, iterations=iterations, population=population, x0=start,
+                 progress=progress)
     t, y, _ = problem.response(res.x)
     e = (problem.setpoint - y) / abs(problem.setpoint)
     criteria = ({k.lower(): v for k, v in integral_criteria(t, e).items()} if np.all(np.isfinite(y))
