@@ -4,7 +4,8 @@ The baseline is what ``trms-tune`` did before populations were evaluated at once
 loop closed in Python, one :class:`~trms_control.controller.PIDController` update and one state
 update per sample (``LoopModel.closed_loop``). Measured on one PSO population of FOPID candidates on
 the elevation model (60 s, 10 ms), then the whole study (2 axes x IOPID/FOPID x PSO/GA/NM x 4
-criteria, 20 x 20 each) is timed. The issue's limit is 5 minutes for the study (aim 60 s). Prints one
+criteria, the thesis's budgets: 20 iterations of a swarm of 50 and a population of 100, Nelder-Mead
+420 evaluations) is timed. The issue's limit is 5 minutes for the study (aim 60 s). Prints one
 JSON line.
 
     .venv/bin/python benchmarks/bench_tuning.py [--population 20] [--no-study]

@@ -39,8 +39,9 @@ def test_printed_fopid_rows_are_recomputed_with_the_assumption_said():
 
 
 def test_tuned_iopid_rows_score_at_least_the_thesis_gains_inside_its_box():
-    """The thesis budget (20 x 20): every IOPID row is at least as good as the printed gains under the same criterion and
-    loop, except where the printed gains lie outside the thesis's own bounds (Table 4.1), which the search may not leave."""
+    """The thesis budgets (20 iterations; swarm 50, population 100): every IOPID row is at least as good as the printed
+    gains under the same criterion and loop; where the printed gains lie outside the thesis's own bounds (Table 4.1),
+    which the search may not leave, Nelder-Mead without the box (as the thesis's fminsearch) is."""
     study = run_study(modes=("iopid",))
     assert len(study["rows"]) == 24
     for r in study["rows"]:
@@ -53,6 +54,11 @@ def test_tuned_iopid_rows_score_at_least_the_thesis_gains_inside_its_box():
     outside = [r for r in study["rows"]
                if not all(THESIS_BOUNDS[k][0] <= v <= THESIS_BOUNDS[k][1] for k, v in r["thesis"]["parameters"].items())]
     assert {(r["axis"], r["method"]) for r in outside} == {("azimuth", "nm")}  # the thesis's fminsearch left the box
+    for r in outside:
+        ub = r["unbounded"]
+        assert ub["at_most_theirs"] and ub["criteria"][r["criterion"]] <= r["thesis"]["criteria"][r["criterion"]]
+        assert ub["evaluations"] <= 600 and all(v >= 0 for v in ub["parameters"].values())
+    assert not any("unbounded" in r for r in study["rows"] if r not in outside)
 
 
 def test_study_writes_tables_json_and_figures(tmp_path, capsys):

@@ -160,8 +160,12 @@ def ga(f: Callable[[np.ndarray], float], lo, hi, *, population: int = 20, genera
 
 
 def nelder_mead(f: Callable[[np.ndarray], float], lo, hi, *, x0=None, evaluations: int = 400, tol: float = 1e-6,
-                failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None) -> OptimResult:
-    """Bounded Nelder-Mead (scipy's, as MATLAB's fminsearch) from ``x0`` (default: the box's centre)."""
+                failure_cost: float = FAILURE_COST, progress: Callable[[int], None] | None = None,
+                above: np.ndarray | None = None) -> OptimResult:
+    """Bounded Nelder-Mead (scipy's, as MATLAB's fminsearch) from ``x0`` (default: the box's centre).
+
+    With ``above`` the box only places the start: the search is bounded below by ``above`` alone (the
+    parameters' domain), as MATLAB's fminsearch, which takes no bounds."""
     lo, hi = _box(lo, hi)
     cost = _Counted(f, failure_cost, progress)
     start = (lo + hi) / 2 if x0 is None else np.clip(np.asarray(x0, float), lo, hi)
@@ -173,7 +177,8 @@ def nelder_mead(f: Callable[[np.ndarray], float], lo, hi, *, x0=None, evaluation
             raise StopIteration
 
     try:
-        _sp.minimize(cost, start, method="Nelder-Mead", bounds=list(zip(lo, hi)), callback=stop,
+        box = list(zip(lo, hi)) if above is None else [(float(a), None) for a in np.asarray(above, float)]
+        _sp.minimize(cost, start, method="Nelder-Mead", bounds=box, callback=stop,
                      options={"maxfev": evaluations, "xatol": 1e-9, "fatol": 1e-12})
     except StopIteration:
         pass

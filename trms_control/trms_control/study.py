@@ -1,10 +1,11 @@
 """The thesis's tuning study in one command: 48 tunings side by side with the printed tables.
 
-    trms-tune-study [--out tuning-study] [--iterations 20] [--population 20]
+    trms-tune-study [--out tuning-study] [--iterations 20] [--population N]
 
 Two axes (elevation eq. 3.1, 60 s; azimuth eq. 3.2, 100 s) x IOPID/FOPID x PSO/GA/NM x
-IAE/ISE/ITAE/ITSE, each tuned as in the thesis (Table 4.1 bounds, unit step, 20 iterations of 20,
-a failed simulation costing 1e3) with the controller law the nodes run (discrete, 10 ms), every
+IAE/ISE/ITAE/ITSE, each tuned as in the thesis (Table 4.1 bounds, unit step, 20 iterations or
+generations of the swarm (50) and population (100) its code listings set, Nelder-Mead with 420
+evaluations, a failed simulation costing 1e3) with the controller law the nodes run (discrete, 10 ms), every
 swarm or population closed in one vectorised call (:mod:`trms_control.batch_loop`). Beside each
 row, the thesis's printed row under the same loop and criterion: for IOPID its gains and printed
 step figures (Tables 4.2, 4.4); for FOPID its gains (Tables 4.3, 4.5, which print no figures; the few
@@ -36,7 +37,8 @@ from .optimize import FAILURE_COST
 from .thesis_table import load_rows, models
 from .tuning import CRITERIA, THESIS_BOUNDS, LoopModel, TuningProblem, tune
 
-__all__ = ["AXES", "HORIZON_S", "printed_fopid_rows", "fomcon_step", "recompute_printed_fopid", "run_study", "format_tables", "main"]
+__all__ = ["AXES", "HORIZON_S", "THESIS_POPULATION", "printed_fopid_rows", "fomcon_step", "recompute_printed_fopid", "run_study",
+           "format_tables", "main"]
 
 AXES = ("elevation", "azimuth")
 HORIZON_S = {"elevation": 60.0, "azimuth": 100.0}
@@ -152,7 +154,13 @@ def _criteria_at(problem: TuningProblem, x: np.ndarray) -> dict[str, float]:
     return {k.lower(): v for k, v in integral_criteria(t, 1.0 - y).items()}
 
 
-def run_study(*, iterations: int = 20, population: int = 20, seed: int = 0, progress: Any = None,
+#: The thesis's budgets: 20 iterations or generations (its section 4.1) of the swarm and population its code
+#: listings set (``optimoptions('particleswarm', 'SwarmSize', 50)``, ``optimoptions('ga', 'PopulationSize', 100)``);
+#: Nelder-Mead, for which it sets none, gets (20 + 1) x 20 = 420 evaluations.
+THESIS_POPULATION = {"pso": 50, "ga": 100, "nm": 20}
+
+
+def run_study(*, iterations: int = 20, population: int | None = None, seed: int = 0, progress: Any = None,
               axes: tuple[str, ...] = AXES, modes: tuple[str, ...] = ("iopid", "fopid")) -> dict[str, Any]:
     """All 48 tunings (fewer with ``axes``, ``modes``) and the thesis's rows beside them; a JSON-ready dict."""
     rows = []
@@ -166,7 +174,8 @@ def run_study(*, iterations: int = 20, population: int = 20, seed: int = 0, prog
             for method in METHODS:
                 for criterion in ("itse", "itae", "ise", "iae"):  # the thesis's row order
                     problem = _problem(axis, mode, criterion)
-                    res = tune(problem, method, seed=seed, iterations=iterations, population=population)
+                    res = tune(problem, method, seed=seed, iterations=iterations,
+                               population=THESIS_POPULATION[method] if population is None else population)
                     failures += res.optim.failures
                     x = np.array([res.parameters[n] for n in problem.names])
                     t, y, _ = problem.response(x)
@@ -202,13 +211,41 @@ def run_study(*, iterations: int = 20, population: int = 20, seed: int = 0, prog
                     if "thesis" in entry:
                         ours, theirs = entry["criteria"][criterion], entry["thesis"]["criteria"][criterion]
                         entry["thesis"]["ours_at_most_theirs"] = bool(ours <= theirs * (1 + 1e-9))
+                        outside = _outside_box(entry["thesis"]["parameters"], problem.bounds)
+                        if method == "nm" and outside:
+                            entry["thesis"]["outside_box"] = outside
+                            entry["unbounded"] = _fminsearch_row(problem, theirs)
                     rows.append(entry)
                     if progress is not None:
                         progress(1)
-    return {"settings": {"iterations": iterations, "population": population, "seed": seed, "dt_s": DT,
+    return {"settings": {"iterations": iterations, "population": dict(THESIS_POPULATION) if population is None else population,
+                         "seed": seed, "dt_s": DT,
                          "horizons_s": HORIZON_S, "bounds": THESIS_BOUNDS, "fomcon": {"band_rad_s": FOMCON_BAND, "order": FOMCON_ORDER}},
             "rows": rows, "failed_candidates": failures, "wall_s": time.perf_counter() - started,
             "printed_fopid": {a: recompute_printed_fopid(a) for a in axes} if "fopid" in modes else {}}
+
+
+def _outside_box(parameters: dict[str, float], bounds: dict[str, tuple[float, float]]) -> list[str]:
+    """The printed parameters that lie outside the search box (Table 4.1)."""
+    return [n for n, v in parameters.items() if not bounds[n][0] <= v <= bounds[n][1]]
+
+
+def _fminsearch_row(problem: TuningProblem, theirs: float) -> dict[str, Any]:
+    """Nelder-Mead as the thesis's fminsearch runs it, for a printed row outside Table 4.1's box:
+    no box (the gains kept >= 0, the orders in the law's domain), from the box's centre, fminsearch's
+    default budget of 200 evaluations per parameter."""
+    from .optimize import nelder_mead
+
+    lo = np.array([problem.bounds[n][0] for n in problem.names], float)
+    hi = np.array([problem.bounds[n][1] for n in problem.names], float)
+    floor = np.array([0.0 if n in ("kp", "ki", "kd") else 1e-3 for n in problem.names])
+    res = nelder_mead(problem.cost, lo, hi, evaluations=200 * len(problem.names), above=floor)
+    x = np.array(res.x, float)
+    criteria = _criteria_at(problem, x)
+    t, y, _ = problem.response(x)
+    return {"parameters": dict(zip(problem.names, (float(v) for v in x))), "criteria": criteria,
+            "metrics": _metrics_dict(step_metrics(t, np.nan_to_num(y), setpoint=1.0, final_value=1.0)),
+            "evaluations": res.evaluations, "at_most_theirs": bool(criteria[problem.criterion] <= theirs * (1 + 1e-9))}
 
 
 def _fmt(v: Any, width: int = 9) -> str:
@@ -250,16 +287,29 @@ def format_tables(study: dict[str, Any]) -> str:
                 else:
                     figs = ["-", "-", "-"]
                 better = "" if th["ours_at_most_theirs"] else " (ours worse)"
+                if th.get("outside_box"):
+                    better += f" ({', '.join(th['outside_box'])} outside Table 4.1)"
                 cells = ["", "", "thesis" + (" (mu assumed 1)" if th.get("mu_assumed") else "") + better,
                          *(_fmt(th["parameters"][n]) for n in names), *figs, *(_fmt(tc[k]) for k in CRITERIA)]
                 if mode == "fopid":
                     f = th["fomcon"]
                     cells += [_fmt(f["overshoot_pct"]), _fmt(f["rise_s"]), _fmt(f["settling_s"])]
                 out.append("| " + " | ".join(cells) + " |")
+                ub = r.get("unbounded")
+                if ub:
+                    um, uc = ub["metrics"], ub["criteria"]
+                    label = "NM without the box (as fminsearch)" + ("" if ub["at_most_theirs"] else " (worse than the thesis)")
+                    cells = ["", "", label, *(_fmt(ub["parameters"][n]) for n in names), _fmt(um["overshoot_pct"]),
+                             _fmt(um["rise_s"]), _fmt(um["settling_s"]), *(_fmt(uc[k]) for k in CRITERIA)]
+                    if mode == "fopid":
+                        cells += ["-", "-", "-"]
+                    out.append("| " + " | ".join(cells) + " |")
         out.append("")
         if mode == "iopid":
             out.append("The thesis rows give its gains and its printed figures; their IAE..ITSE are computed "
-                       "with the same loop as ours (the nodes' discrete law, 10 ms).\n")
+                       "with the same loop as ours (the nodes' discrete law, 10 ms). Where a printed NM row lies outside "
+                       "Table 4.1's box (the thesis's fminsearch takes no bounds), Nelder-Mead is also run without the box "
+                       "(gains >= 0, from the box's centre, fminsearch's default 200 evaluations per parameter).\n")
         else:
             out.append("Tables 4.3 and 4.5 print no step figures; the thesis rows' figures are computed with FOMCON's "
                        "settings (last three columns) and their criteria with the nodes' law.\n")
@@ -314,12 +364,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="trms-tune-study", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("tuning-study"), help="output folder (default tuning-study/)")
     ap.add_argument("--iterations", type=int, default=20, help="PSO iterations / GA generations (default 20, the thesis's)")
-    ap.add_argument("--population", type=int, default=20, help="swarm / population (default 20); NM gets as many evaluations")
+    ap.add_argument("--population", type=int, default=None,
+                    help="swarm and population of every tuner (default: the thesis's, PSO 50, GA 100; NM 21 x 20 evaluations)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--axes", nargs="+", choices=AXES, default=list(AXES))
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
-    if args.iterations < 1 or args.population < 2:
+    if args.iterations < 1 or (args.population is not None and args.population < 2):
         print(f"trms-tune-study: --iterations must be >= 1 and --population >= 2, got {args.iterations} and {args.population}",
               file=sys.stderr)
         return 2
@@ -346,6 +397,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(study['rows'])} tunings in {study['wall_s']:.1f} s ({study['failed_candidates']} candidates failed and cost 1e3); "
           f"IOPID rows at least as good as the thesis's printed gains under the same criterion and loop: "
           f"{len(io_rows) - len(worse)}/{len(io_rows)}" + (f" (not: {', '.join(worse)})" if worse else ""))
+    outside = [r for r in io_rows if "unbounded" in r]
+    if outside:
+        beaten = sum(r["unbounded"]["at_most_theirs"] for r in outside)
+        print(f"printed rows outside Table 4.1's box: {len(outside)}; Nelder-Mead without the box (as fminsearch) at least as good "
+              f"on {beaten}/{len(outside)}; with the box or without it: {len(io_rows) - len(worse) + beaten}/{len(io_rows)}")
     print(f"wrote {args.out / 'study.json'}, {args.out / 'study.md'}, " + ", ".join(str(p) for p in figs))
     return 0
 

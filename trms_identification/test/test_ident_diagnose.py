@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,3 +126,26 @@ def test_whole_record_calibration_lowers_the_error_of_one_simulation_of_the_reco
     assert "whole record" in rec["method"] and rec["parameters"]["T11"]["ci95"] is None  # one window: no interval
     assert after["pitch"] < 0.2 * before["pitch"]
     assert p.T11 == pytest.approx(1.1 * case.factors["T11"], rel=0.05)
+
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
+AERO = ["--input-limit", "24", "--input-scale", "0.104", "--window", "3", "--quiet"]
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="shared/data/real is not beside the repository")
+def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(tmp_path):
+    """One rig, one controller: calibrated on the nominal record, the added mass comes out as inertia (a
+    friction at the search's bound is flagged there, not an estimate), the added friction as friction; no
+    vocabulary effect on either."""
+    assert main([str(REAL / "aero_pid_nominal.csv"), *AERO, "--calibrate", "--out", str(tmp_path / "nominal")]) == 0
+    kinds = {}
+    for change in ("added_mass", "friction"):
+        out = tmp_path / change
+        assert main([str(REAL / f"aero_pid_{change}.csv"), *AERO, "--params", str(tmp_path / "nominal" / "calibrated.yaml"),
+                     "--out", str(out)]) == 0
+        rep = json.loads((out / "report.json").read_text())
+        assert rep["verdict"] == "explained" and all(f["effect"] == "parameter" for f in rep["findings"])
+        kinds[change] = {f["group"]: any(v.get("at_bound") for v in f["parameters"].values()) for f in rep["findings"]}
+    assert {"pitch_inertia"} <= set(kinds["added_mass"])
+    assert all(g in ("pitch_inertia", "yaw_inertia", "gravity") or at_bound for g, at_bound in kinds["added_mass"].items())
+    assert set(kinds["friction"]) <= {"pitch_friction", "yaw_friction"} and kinds["friction"]

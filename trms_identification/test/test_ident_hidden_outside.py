@@ -16,9 +16,9 @@ def test_an_encoder_scale_error_is_given_no_vocabulary_name_but_in_one_case_of_t
 
 
 def test_short_records_with_wrong_parameters_and_an_effect():
-    # measured on 90 s: 2 of 4 named, 1 of 4 with parameters within 20 % (the issue asks 95 %); too few
-    # windows (9 validate) to tell a tail asymmetry or drift from the tail's wrong parameters
-    run_suite(range(146, 150), "closed_loop_calm", 90.0, n_effects=1, n_groups=1, min_named=0.5, min_recovered=0.25)
+    # measured on 90 s: 3 of 4 named with parameters within 20 % (the issue asks 95 %); seed 148 names the cross
+    # reaction's lead-lag for a faster tail rotor with a tail drift (9 validation windows: too few to tell them)
+    run_suite(range(146, 150), "closed_loop_calm", 90.0, n_effects=1, n_groups=1, min_named=0.75)
 
 
 def test_noisy_records_with_wrong_parameters_and_an_effect():

@@ -9,6 +9,6 @@ def test_wrong_parameters_alone_are_named_under_open_loop_excitation():
 
 
 def test_wrong_parameters_and_one_effect_under_open_loop_excitation():
-    # measured 5 of 6 named, 4 of 6 with every parameter within 20 % (the issue asks 95 %): seed 127 does
-    # not name a main thrust drift beside a 29 % weaker main rotor (the drift soaked into the thrust gain)
-    run_suite(range(126, 132), "open_loop", 120.0, n_effects=1, n_groups=2, min_named=0.8, min_recovered=0.66)
+    # measured 6 of 6 with every parameter within 20 % (seed 127's main thrust drift beside a 29 % weaker main
+    # rotor is fitted jointly with that rotor's thrust gain now, which had soaked it up)
+    run_suite(range(126, 132), "open_loop", 120.0, n_effects=1, n_groups=2)

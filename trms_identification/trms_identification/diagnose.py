@@ -25,12 +25,20 @@ Wilcoxon signed-rank test over windows at level ``alpha`` (the window, not the s
 output-error residuals are correlated within a window, so a sample-level F-test would be invalid), by
 at least ``min_gain`` of the error of the model so far, beyond a detection limit (an effect's
 parameters beyond :data:`DETECTION_LIMITS`; a group's factors at least 3 % off and off the nominal
-values in a window-clustered Wald test). Accepted candidates are added one at a time (up to
+values in a window-clustered Wald test). A candidate with a large gain that the validation windows
+alone cannot vouch for (an effect met in a few windows: a yaw stop, a rotor reversal) gets a second
+fold: fitted on the validation windows, tested on the estimation ones, and the test runs over every
+window, each judged by a fit that did not see it. An effect on a rotor whose thrust gain or lag is
+already accepted is fitted jointly with that group (its grids with the group at the nominal values,
+then both by least squares), so that a group that soaked up the effect (a thrust gain lowered for a
+dead zone or a drift) does not hide it. Accepted candidates are added one at a time (up to
 ``max_effects`` effects and ``max_groups`` groups), the best first; after each, everything accepted is
 refitted together by least squares, so that a grid's resolution is not left for a parameter to soak
 up. Backward elimination then takes out whatever the others explain as well (an effect that a
-parameter change explains as well is not named, and the other way round). At the end everything
-selected is refitted together on all windows; 95 % intervals of the parameters come from the
+parameter change explains as well is not named, and the other way round); a replacement must itself
+pass the test against the model without what it replaces. At the end everything
+selected is refitted together on all windows (an effect refitted to within its detection limit is
+dropped); 95 % intervals of the parameters come from the
 window-clustered (sandwich) covariance of the least-squares fit; a group whose factors are then not
 significantly off the nominal values is dropped; groups whose estimates are correlated above 0.9
 and are not each significant alone are one finding that says the data cannot tell them apart. The
@@ -258,7 +266,7 @@ class Diagnosis:
     effects: list[Effect] = field(default_factory=list, repr=False)
     series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # t, measured, nominal, extended (validation windows)
     params: ModelParams | None = None  # the corrected parameters (the given ones where no group was accepted)
-    dropped: list[str] = field(default_factory=list)  # groups selected but not significantly off at the final refit
+    dropped: list[str] = field(default_factory=list)  # groups not significantly off, effects within their limits, at the final refit
 
 
 class _Windows:
@@ -627,6 +635,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         taken = {c.key for c, _, _ in model.effects} | {g.key for g in model.groups}
         taken |= {c.effect for c, _, _ in model.effects if c.effect in ("yaw_cable", "yaw_stopper")}
         cur_win = model.window()
+        cur_est_cost = None  # the model so far on the estimation windows (for a second fold, when one is needed)
         for cand in pool:
             if cand.key in taken or cand.effect in taken:
                 continue
@@ -643,27 +652,59 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             else:
                 if len(model.effects) >= max_effects:
                     continue
-                p, _ = _fit_candidate(cur_win, cand, base, est)
-                eff = cand.build(p)
-                yv = cur_win.simulate([*base, eff], 1, val)[0]
+                joint = _with_effect(model, cand, est)
+                if joint is None:
+                    p, _ = _fit_candidate(cur_win, cand, base, est)
+                    eff = cand.build(p)
+                    yv = cur_win.simulate([*base, eff], 1, val)[0]
+                    item = (cand, eff)
+                else:
+                    p = joint.effects[-1][1]
+                    yv = joint.y(val)
+                    item = (cand, joint)
                 beyond = _beyond_limits(p)
-                item = (cand, eff)
             cv = win.costs(yv[None], val)[0]
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
             _, p_val = _paired_test(d)
-            results.append((rel, p_val, beyond, item, p, cv))
+            results.append([rel, p_val, beyond, item, p, cv, d])
             tested.append({"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
                            **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
-                           "parameters": {k: round(v, 6) for k, v in p.items()}, "relative_gain": round(rel, 4), "p_value": p_val})
+                           "parameters": {k: round(v, 6) for k, v in p.items()}, "relative_gain": round(rel, 4), "p_value": p_val,
+                           "folds": 1})
+            results[-1].append(tested[-1])
             if progress:
                 print(f"  round {_round + 1}: {cand.key:28s} gain {100 * rel:6.1f} %  p = {p_val:.2g}", flush=True)
+        # a large gain the validation windows alone cannot vouch for (an effect met in a few windows: a yaw
+        # stop, a reversal): the second fold, fitted on the validation windows and tested on the estimation
+        # ones, and the test over every window, each judged by a fit that did not see it. Only for the
+        # candidates that would win the round (a larger gain than every one that passes), the largest first.
+        best_ok = max((r[0] for r in results if r[1] < alpha and r[0] >= min_gain and r[2]), default=-np.inf)
+        for r in sorted((r for r in results if r[0] >= min_gain and r[2] and not r[1] < alpha and r[0] > best_ok),
+                        key=lambda r: -r[0]):
+            cand, what = r[3]
+            if cur_est_cost is None:
+                cur_est_cost = win.costs(model.y(est)[None], est)[0]
+            if isinstance(cand, ParameterGroup):
+                ye = _with(model, cand, val)[0].y(est)
+            elif isinstance(what, _Model):
+                ye = _with_effect(model, cand, val).y(est)
+            else:
+                ye = cur_win.simulate([*base, cand.build(_fit_candidate(cur_win, cand, base, val)[0])], 1, est)[0]
+            r[1] = _paired_test(np.r_[r[6], cur_est_cost - win.costs(ye[None], est)[0]])[1]
+            r[7].update(p_value=r[1], folds=2)
+            if progress:
+                print(f"  round {_round + 1}: {cand.key:28s} two folds: p = {r[1]:.2g}", flush=True)
+            if r[1] < alpha:
+                break
         ok = [r for r in results if r[1] < alpha and r[0] >= min_gain and r[2]]
         if not ok:
             break
-        rel, p_val, _, (cand, what), p, cv = max(ok, key=lambda r: r[0])
-        if isinstance(cand, ParameterGroup):
+        rel, p_val, _, (cand, what), p, cv = max(ok, key=lambda r: r[0])[:6]
+        if isinstance(what, _Model):  # a group, or an effect fitted jointly with its axis's groups
             model = what
+            if not isinstance(cand, ParameterGroup):
+                cv = win.costs(model.y(val)[None], val)[0]
         else:
             model.effects.append((cand, p, what))
             model.refit_parameters(est, effects=True)  # the grid's value refined, with every group, by least squares
@@ -712,6 +753,25 @@ def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | Non
     return trial, trial.refit_parameters(est, effects=True)
 
 
+def _with_effect(model: _Model, cand: Candidate, est: np.ndarray) -> _Model | None:
+    """The model with one more rotor effect fitted jointly with the accepted groups of its rotor (None when
+    it has none): the effect's grids on the model with those groups at their nominal values (a group that has
+    soaked up the effect, a thrust gain lowered for a dead zone, would hide it), then every group and
+    effect refitted together by least squares from there. A parameter change does not swallow an
+    effect that explains the data better."""
+    rotors = {"main", "tail"} if cand.channel == "both" else {cand.channel}
+    same = [g for g in model.groups if g.channel in rotors]  # a rotor's effect beside that rotor's thrust gain or lag
+    if not same:
+        return None
+    names = {n for g in same for t in g.free for n in t}
+    trial = model.copy()
+    trial.logf = {k: v for k, v in trial.logf.items() if k not in names}
+    p0, _ = _fit_candidate(trial.window(), cand, trial.effect_list, est)
+    trial.effects.append((cand, p0, cand.build(p0)))
+    trial.refit_parameters(est, effects=True)
+    return trial
+
+
 def _axis(item: Any) -> str:
     """The axis whose equation a group or effect acts in (the main rotor drives pitch, the tail yaw)."""
     if item.effect == "cross_coupling" or item.channel in ("yaw", "tail"):
@@ -737,12 +797,26 @@ def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alph
         best = None
         for item in [*model.groups, *(c for c, _, _ in model.effects)]:
             rest = _without(model, item, est, refit=False)  # the replacement is fitted from the others' values
+            rest_w = rest.window().costs(rest.y(val)[None], val)[0]
             for cand in pool:
                 if cand.key in taken or _axis(cand) != _axis(item):
                     continue
                 trial, _fit = _with(rest, cand, est)
                 c_w = trial.window().costs(trial.y(val)[None], val)[0]
+                if c_w.sum() > 1.1 * cost and any(_axis(g) == _axis(cand) for g in rest.groups):
+                    # the others' values were fitted with the item (an axis scaled as a whole: the fit can
+                    # stall in the valley between the two accounts): the axis's groups from their nominal values
+                    fresh = rest.copy()
+                    axis_names = {n for g in rest.groups if _axis(g) == _axis(cand) for t in g.free for n in t}
+                    fresh.logf = {k: v for k, v in fresh.logf.items() if k not in axis_names}
+                    trial, _fit = _with(fresh, cand, est)
+                    c_w = trial.window().costs(trial.y(val)[None], val)[0]
                 if c_w.sum() > 1.1 * cost:
+                    continue
+                # the replacement must pass the test any candidate passes, against the model without the item
+                # (a change that is not significant on its own does not replace one that is)
+                d_r = rest_w - c_w
+                if not (_paired_test(d_r)[1] < alpha and d_r.sum() >= min_gain * max(rest_w.sum(), 1e-12)):
                     continue
                 if size(model) > 1:  # what the replacement leaves redundant goes
                     trial = _eliminate(trial, est, val, alpha, min_gain)
@@ -795,6 +869,11 @@ def _final_refit(model: _Model, every: np.ndarray, alpha: float) -> tuple[_Model
             p, _ = _fit_candidate(model.window(), cand, others, every)
             model.effects[i] = (cand, p, cand.build(p))
         fit = model.refit_parameters(every, effects=True)
+        weak = [t for t in model.effects if not _beyond_limits(t[1])]
+        if weak:  # refitted to within its detection limit: no effect after all
+            dropped += [f"{c.effect}:{c.channel}" for c, _p, _e in weak]
+            model.effects = [t for t in model.effects if t not in weak]
+            continue
         if not model.groups:
             break
         cov = _covariance(fit, every.size)
@@ -887,7 +966,8 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
                 for n in tup:
                     ci = _ci95(base[n], x[i], sd[i])
                     pars[n] = {"value": float(f"{base[n] * math.exp(x[i]):.6g}"), "nominal": base[n],
-                               "ci95": [float(f"{v:.6g}") for v in ci] if ci else None, "unit": PARAMETER_UNITS[n]}
+                               "ci95": [float(f"{v:.6g}") for v in ci] if ci else None, "unit": PARAMETER_UNITS[n],
+                               "at_bound": bool(abs(x[i]) > 0.99 * PARAMETER_BOUND_LOG)}
         better = max(gain, key=gain.get)
         change = ", ".join(f"{n} {v['value']:.4g} (nominal {v['nominal']:.4g}, 95 % "
                            + (f"{v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v["ci95"] else "not bounded by the data)")
@@ -895,6 +975,10 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
         what = " and ".join(g.name.replace("_", " ") for g in cluster)
         text = f"{what}: {change} raises the validation fit of {better} by {gain[better]:.1f} points; lower error in " \
                f"{better_in} of {val.size} validation windows (p = {p_val:.1g})"
+        edge = [n for n, v in pars.items() if v["at_bound"]]
+        if edge:
+            text += (f"; {', '.join(edge)} ended at the search's bound (x/÷ {math.exp(PARAMETER_BOUND_LOG):g} of the nominal value): "
+                     "the kind of change is indicated, the value is not a physical estimate")
         if len(cluster) > 1:
             r = max(float(np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])]))) for a in cluster for b in cluster if a is not b)
             text += f"; the data cannot tell these groups apart (correlation of the estimates {r:.2f}): one finding"

@@ -107,6 +107,7 @@ def _parameters_text(parameters: dict[str, dict[str, Any]]) -> str:
     """A finding's parameters in one line: value and unit, and for a wrong parameter its nominal value and 95 % interval."""
     return ", ".join(f"{k} = {v['value']:.4g} {v['unit']}"
                      + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v.get("ci95") else "")
+                     + (" [at the search's bound: not a physical estimate]" if v.get("at_bound") else "")
                      for k, v in parameters.items())
 
 
