@@ -33,7 +33,7 @@ import yaml
 
 from .fractional import oustaloup
 from .metrics import StepMetrics, integral_criteria, step_metrics
-from .optimize import FAILURE_COST
+from .optimize import FAILURE_COST, nelder_mead
 from .thesis_table import load_rows, models
 from .tuning import CRITERIA, THESIS_BOUNDS, LoopModel, TuningProblem, tune
 
@@ -234,8 +234,6 @@ def _fminsearch_row(problem: TuningProblem, theirs: float) -> dict[str, Any]:
     """Nelder-Mead as the thesis's fminsearch runs it, for a printed row outside Table 4.1's box:
     no box (the gains kept >= 0, the orders in the law's domain), from the box's centre, fminsearch's
     default budget of 200 evaluations per parameter."""
-    from .optimize import nelder_mead
-
     lo = np.array([problem.bounds[n][0] for n in problem.names], float)
     hi = np.array([problem.bounds[n][1] for n in problem.names], float)
     floor = np.array([0.0 if n in ("kp", "ki", "kd") else 1e-3 for n in problem.names])

@@ -145,7 +145,7 @@ def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(
                      "--out", str(out)]) == 0
         rep = json.loads((out / "report.json").read_text())
         assert rep["verdict"] == "explained" and all(f["effect"] == "parameter" for f in rep["findings"])
-        kinds[change] = {f["group"]: any(v.get("at_bound") for v in f["parameters"].values()) for f in rep["findings"]}
+        kinds[change] = {f["group"]: bool(f.get("at_bound")) for f in rep["findings"]}
     assert {"pitch_inertia"} <= set(kinds["added_mass"])
     assert all(g in ("pitch_inertia", "yaw_inertia", "gravity") or at_bound for g, at_bound in kinds["added_mass"].items())
     assert set(kinds["friction"]) <= {"pitch_friction", "yaw_friction"} and kinds["friction"]

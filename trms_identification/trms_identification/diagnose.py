@@ -245,6 +245,7 @@ class Finding:
     evidence: str
     p_value: float
     group: str = ""  # the parameter group(s) of a ``parameter`` finding
+    at_bound: list[str] = field(default_factory=list)  # its parameters whose factor ended at the search's bound
 
 
 @dataclass
@@ -960,14 +961,15 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
         m.logf = {k: v for k, v in m.logf.items() if k not in names}
         y_wo = m.y(val) if (m.effects or m.groups) else y_nom
         gain, p_val, better_in = _gain(y_wo, model.win0, val, y_ext, fit_ext)
-        pars = {}
+        pars, edge = {}, []
         for g in cluster:
             for i, tup in zip(index[g.name], g.free):
                 for n in tup:
                     ci = _ci95(base[n], x[i], sd[i])
                     pars[n] = {"value": float(f"{base[n] * math.exp(x[i]):.6g}"), "nominal": base[n],
-                               "ci95": [float(f"{v:.6g}") for v in ci] if ci else None, "unit": PARAMETER_UNITS[n],
-                               "at_bound": bool(abs(x[i]) > 0.99 * PARAMETER_BOUND_LOG)}
+                               "ci95": [float(f"{v:.6g}") for v in ci] if ci else None, "unit": PARAMETER_UNITS[n]}
+                    if abs(x[i]) > 0.99 * PARAMETER_BOUND_LOG:
+                        edge.append(n)
         better = max(gain, key=gain.get)
         change = ", ".join(f"{n} {v['value']:.4g} (nominal {v['nominal']:.4g}, 95 % "
                            + (f"{v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v["ci95"] else "not bounded by the data)")
@@ -975,14 +977,14 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
         what = " and ".join(g.name.replace("_", " ") for g in cluster)
         text = f"{what}: {change} raises the validation fit of {better} by {gain[better]:.1f} points; lower error in " \
                f"{better_in} of {val.size} validation windows (p = {p_val:.1g})"
-        edge = [n for n, v in pars.items() if v["at_bound"]]
         if edge:
             text += (f"; {', '.join(edge)} ended at the search's bound (x/÷ {math.exp(PARAMETER_BOUND_LOG):g} of the nominal value): "
                      "the kind of change is indicated, the value is not a physical estimate")
         if len(cluster) > 1:
             r = max(float(np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])]))) for a in cluster for b in cluster if a is not b)
             text += f"; the data cannot tell these groups apart (correlation of the estimates {r:.2f}): one finding"
-        out.append(Finding("parameter", cluster[0].channel, pars, gain, text, p_val, group="+".join(g.name for g in cluster)))
+        out.append(Finding("parameter", cluster[0].channel, pars, gain, text, p_val, group="+".join(g.name for g in cluster),
+                           at_bound=edge))
     return out
 
 

@@ -48,7 +48,7 @@ def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) 
     out = {
         "source": source,
         "verdict": d.verdict,
-        "findings": [{k: v for k, v in asdict(f).items() if k != "group" or v} for f in d.findings],
+        "findings": [{k: v for k, v in asdict(f).items() if k not in ("group", "at_bound") or v} for f in d.findings],
         "fit": {"nominal": d.fit_nominal, "extended": d.fit_extended},
         "simulation_scheme": d.scheme,
         "data_split": d.split,
@@ -103,11 +103,11 @@ def _plots(d: Diagnosis, out: Path) -> list[str]:
     return names
 
 
-def _parameters_text(parameters: dict[str, dict[str, Any]]) -> str:
+def _parameters_text(parameters: dict[str, dict[str, Any]], at_bound: list[str] | tuple[str, ...] = ()) -> str:
     """A finding's parameters in one line: value and unit, and for a wrong parameter its nominal value and 95 % interval."""
     return ", ".join(f"{k} = {v['value']:.4g} {v['unit']}"
                      + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v.get("ci95") else "")
-                     + (" [at the search's bound: not a physical estimate]" if v.get("at_bound") else "")
+                     + (" [at the search's bound: not a physical estimate]" if k in at_bound else "")
                      for k, v in parameters.items())
 
 
@@ -132,7 +132,7 @@ def _markdown(rep: dict[str, Any]) -> str:
     if rep["findings"]:
         lines += ["## Findings (by gain)", "", "| effect | channel | parameters | gain (fit points) | evidence |", "|---|---|---|---|---|"]
         for f in rep["findings"]:
-            pars = _parameters_text(f["parameters"])
+            pars = _parameters_text(f["parameters"], f.get("at_bound", []))
             gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
             lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
         lines.append("")
@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  calibration: {record['status']} ({record['message']}); validation fit {record['fit_before']} -> {record['fit_after']}")
     for f in d.findings:
         print(f"  {f.effect} on {f.channel}" + (f" ({f.group})" if f.group else "") + ": "
-              + _parameters_text(f.parameters) + f"; gain {f.gain}")
+              + _parameters_text(f.parameters, f.at_bound) + f"; gain {f.gain}")
     if args.whole:
         print(f"  whole-record simulation RMS (rad): {extra['pure_simulation_rms_rad']}")
     if d.fit_nominal:
