@@ -564,6 +564,13 @@ class _Model:
         m.groups, m.logf, m.effects = list(self.groups), dict(self.logf), list(self.effects)
         return m
 
+    def at_nominal(self, groups: list[ParameterGroup]) -> _Model:
+        """A copy with the factors of ``groups`` back at the nominal values (the groups stay selected)."""
+        names = {n for g in groups for t in g.free for n in t}
+        m = self.copy()
+        m.logf = {k: v for k, v in m.logf.items() if k not in names}
+        return m
+
     def refit_parameters(self, windows: np.ndarray, *, effects: bool = False) -> _Fit | None:
         """The accepted groups' factors refitted together given the effects (with ``effects``: together
         with the effects' continuous parameters, one least-squares fit of everything)."""
@@ -584,11 +591,11 @@ class _Model:
 
 def _without(model: _Model, item: Any, est: np.ndarray, *, refit: bool = True) -> _Model:
     """The model without one accepted group or effect, the remaining groups refitted on ``est`` (or left as they are)."""
-    m = model.copy()
     if isinstance(item, ParameterGroup):
+        m = model.at_nominal([item])
         m.groups = [g for g in m.groups if g is not item]
-        m.logf = {k: v for k, v in m.logf.items() if k not in {n for names in item.free for n in names}}
     else:
+        m = model.copy()
         m.effects = [t for t in m.effects if t[0] is not item]
     if m.groups and refit:
         m.refit_parameters(est)
@@ -764,9 +771,7 @@ def _with_effect(model: _Model, cand: Candidate, est: np.ndarray) -> _Model | No
     same = [g for g in model.groups if g.channel in rotors]  # a rotor's effect beside that rotor's thrust gain or lag
     if not same:
         return None
-    names = {n for g in same for t in g.free for n in t}
-    trial = model.copy()
-    trial.logf = {k: v for k, v in trial.logf.items() if k not in names}
+    trial = model.at_nominal(same)
     p0, _ = _fit_candidate(trial.window(), cand, trial.effect_list, est)
     trial.effects.append((cand, p0, cand.build(p0)))
     trial.refit_parameters(est, effects=True)
@@ -807,10 +812,7 @@ def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alph
                 if c_w.sum() > 1.1 * cost and any(_axis(g) == _axis(cand) for g in rest.groups):
                     # the others' values were fitted with the item (an axis scaled as a whole: the fit can
                     # stall in the valley between the two accounts): the axis's groups from their nominal values
-                    fresh = rest.copy()
-                    axis_names = {n for g in rest.groups if _axis(g) == _axis(cand) for t in g.free for n in t}
-                    fresh.logf = {k: v for k, v in fresh.logf.items() if k not in axis_names}
-                    trial, _fit = _with(fresh, cand, est)
+                    trial, _fit = _with(rest.at_nominal([g for g in rest.groups if _axis(g) == _axis(cand)]), cand, est)
                     c_w = trial.window().costs(trial.y(val)[None], val)[0]
                 if c_w.sum() > 1.1 * cost:
                     continue
@@ -955,10 +957,8 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
     base = model.win0.params.as_dict()
     out = []
     for cluster in clusters:
-        m = model.copy()
-        names = {n for g in cluster for names in g.free for n in names}
+        m = model.at_nominal(cluster)
         m.groups = [g for g in m.groups if g not in cluster]
-        m.logf = {k: v for k, v in m.logf.items() if k not in names}
         y_wo = m.y(val) if (m.effects or m.groups) else y_nom
         gain, p_val, better_in = _gain(y_wo, model.win0, val, y_ext, fit_ext)
         pars, edge = {}, []
