@@ -12,7 +12,7 @@ demo: setup
 	@$(PY) -m trms_bringup.demo --out demo-output
 
 test: setup lint
-	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile
+	@PYTEST_WORKERS=$(PYTEST_WORKERS) bash tools/run_tests.sh
 
 lint: setup
 	@$(VENV)/bin/ruff check .

@@ -76,7 +76,8 @@ def _stop(proc: subprocess.Popen) -> None:
 def test_live_gain_change_shows_in_the_recorded_bag(tmp_path, domain_id):
     """The issue's 'done when': bring-up with a recording, a gain changed from another shell, the bag shows it."""
     env = _env(domain_id)
-    proc, out = _start_bringup(["sim", "--duration", "25", "--record", "run1"], env, tmp_path)
+    # no --duration: a busy machine may take longer than any fixed run for the commands below; Ctrl-C ends it, as a user does
+    proc, out = _start_bringup(["sim", "--record", "run1"], env, tmp_path)
     try:
         _wait_for(out, "[trms-bringup] up:", proc)
         deadline = time.monotonic() + 30.0
@@ -99,12 +100,18 @@ def test_live_gain_change_shows_in_the_recorded_bag(tmp_path, domain_id):
         assert wrong.returncode == 2 and "is double" in wrong.stderr
         unknown = _cli("trms-param", "get", "/trms_pitch_controller", "kq", env=env)
         assert unknown.returncode == 1 and "its parameters are" in unknown.stderr and "kp" in unknown.stderr
-        topics = _cli("trms-topic", "list", env=env).stdout.split()
-        assert {"/trms/state", "/trms/rotor_voltage", "/trms/controller/pitch/status"} <= set(topics)
+        wanted = {"/trms/state", "/trms/rotor_voltage", "/trms/controller/pitch/status"}
+        for _attempt in range(3):  # (as a user runs it again when a busy machine's discovery was still under way)
+            topics = _cli("trms-topic", "list", env=env).stdout.split()
+            if wanted <= set(topics):
+                break
+        assert wanted <= set(topics), topics
         assert "p_term:" in echo.stdout and echo.stdout.rstrip().endswith("---")  # (the echo above)
-        hz = _cli("trms-topic", "hz", "/trms/state", "--duration", "2.5", env=env)
+        hz = _cli("trms-topic", "hz", "/trms/state", "--duration", "5", env=env)  # (its last line: the last 100 arrivals)
+        assert "average rate:" in hz.stdout, hz.stdout + hz.stderr
         rate = float(hz.stdout.split("average rate:")[-1].split()[0])
         assert 80.0 < rate < 120.0, hz.stdout  # the real-time simulator's 100 Hz
+        proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 0, out.read_text()[-3000:]
     finally:
         _stop(proc)

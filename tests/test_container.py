@@ -25,7 +25,9 @@ def test_composed_nodes_answer_as_separate_nodes(graph, ros):
     status = []
     ros.node.create_subscription(ControllerStatus, "trms/controller/pitch/status", status.append, 100)
     ros.spin_until(lambda: len(status) > 50, 60, "the composed loop running")
-    assert {"trms_simulator", "trms_pitch_controller", "trms_yaw_controller"} <= set(ros.node.get_node_names())
+    names = {"trms_simulator", "trms_pitch_controller", "trms_yaw_controller"}
+    # (the graph's node names travel on their own discovery topic and may come after the first data on a busy machine)
+    ros.spin_until(lambda: names <= set(ros.node.get_node_names()), 30, f"{sorted(names)} in the ROS graph")
     assert get_parameters(ros.node, "/trms_pitch_controller", ["kp", "axis"], executor=ros.executor) == {"kp": 3.0, "axis": "pitch"}
     assert get_parameters(ros.node, "/trms_yaw_controller", ["kp", "axis"], executor=ros.executor) == {"kp": 1.5, "axis": "yaw"}
     [bad] = set_parameters(ros.node, "/trms_yaw_controller", {"mu": -1.0}, executor=ros.executor)

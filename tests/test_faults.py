@@ -17,4 +17,5 @@ def test_the_pitch_loop_holds_through_a_lossy_link_and_counts_the_loss(tmp_path,
 
 def test_a_killed_controller_leaves_the_rotor_at_0_volt_within_the_command_timeout(tmp_path, domain_id):
     r = controller_killed(tmp_path / "controller", at_s=2.0, domain_id=domain_id)
-    assert r["simulator_kept_running"] and 0.4 <= r["time_to_0V_s"] <= 1.0  # command_timeout_s = 0.5 s
+    # command_timeout_s = 0.5 s; the time is taken at this test's client (DDS delivery and its own spin included)
+    assert r["simulator_kept_running"] and 0.4 <= r["time_to_0V_s"] <= 1.25

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import subprocess
@@ -48,7 +49,7 @@ def _replies(ws, ids: set[str], seconds: float = 15.0) -> list[dict]:
 def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_id):
     env = _env(domain_id)
     out = tmp_path / "bringup.out"
-    proc = subprocess.Popen([str(BIN / "trms-bringup"), "sim", "--duration", "40", "--live-view", "0"], env=env, cwd=tmp_path,
+    proc = subprocess.Popen([str(BIN / "trms-bringup"), "sim", "--duration", "120", "--live-view", "0"], env=env, cwd=tmp_path,
                             stdout=out.open("w"), stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 90
@@ -69,7 +70,8 @@ def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_i
                                                                      {"id": 8, "channelId": chans["/tf"]}]}))
             ws.send(json.dumps({"op": "fetchAsset", "uri": "package://trms_bringup/urdf/trms.urdf", "requestId": 5}))
             states, frames, asset, t0 = [], 0, None, time.monotonic()
-            while time.monotonic() - t0 < 3.0:
+            # at least 3 s and 250 states (a busy machine may start the plant late), at most 20 s
+            while time.monotonic() - t0 < 20.0 and (time.monotonic() - t0 < 3.0 or len(states) < 250 or asset is None):
                 msg = ws.recv(timeout=5)
                 if isinstance(msg, bytes) and msg[0] == 1 and int.from_bytes(msg[1:5], "little") == 7:
                     states.append(json.loads(msg[13:]))
@@ -80,8 +82,10 @@ def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_i
             assert frames >= 0.9 * len(states)
             assert asset is not None and int.from_bytes(asset[1:5], "little") == 5 and asset[5] == 0 and b"<robot" in asset
             stamps = [s["t"] for s in states]
-            assert 200 <= len(states) <= 400  # the plant's 100 Hz, decodable, in order
-            assert stamps == sorted(stamps) and all(abs(s["pitch"]) < 1.0 for s in states)
+            assert len(states) >= 250, f"{len(states)} states in {time.monotonic() - t0:.1f} s"
+            rate_hz = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+            assert 60.0 < rate_hz < 130.0, rate_hz  # the plant's 100 Hz (no state lost, none repeated), decodable, in order
+            assert all(b > a for a, b in itertools.pairwise(stamps)) and all(abs(s["pitch"]) < 1.0 for s in states)
             ws.send(json.dumps({"op": "setParameters", "id": "ok",
                                 "parameters": [{"name": "/trms_pitch_controller.kp", "value": 2}]}))
             ws.send(json.dumps({"op": "setParameters", "id": "bad",

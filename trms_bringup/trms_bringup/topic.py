@@ -133,10 +133,22 @@ def _echo(s: _Session, args: argparse.Namespace) -> int:
 
 def _hz(s: _Session, args: argparse.Namespace) -> int:
     arrivals: deque[float] = deque(maxlen=args.window + 1)
-    s.subscribe(args.topic, lambda _m: arrivals.append(time.monotonic()))
+    first: list[float] = []
+
+    def on_message(_m: Any) -> None:
+        arrivals.append(time.monotonic())
+        if not first:
+            first.append(arrivals[-1])
+
+    s.subscribe(args.topic, on_message)
     started = time.monotonic()
     next_print = started + 1.0
-    while not s.stop and not (args.duration and time.monotonic() - started >= args.duration):
+
+    def done() -> bool:  # --duration counts from the first message (a busy machine's discovery does not eat it)
+        now = time.monotonic()
+        return bool(args.duration) and (now - first[0] >= args.duration if first else now - started >= args.duration + 10.0)
+
+    while not s.stop and not done():
         s.executor.spin_once(timeout_sec=0.05)
         if time.monotonic() >= next_print:
             next_print += 1.0
@@ -162,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
     hz = sub.add_parser("hz", help="a topic's rate")
     hz.add_argument("topic")
     hz.add_argument("--window", type=int, default=100)
-    hz.add_argument("--duration", type=float, default=0.0, help="stop after this many s (0: at Ctrl-C)")
+    hz.add_argument("--duration", type=float, default=0.0,
+                    help="stop after this many s from the first message (10 s more without one; 0: at Ctrl-C)")
     args = ap.parse_args(argv)
     s = _Session()
     try:

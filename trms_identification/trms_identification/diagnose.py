@@ -298,6 +298,22 @@ class _Windows:
         ref = self.y_win[:, :1, :]
         self.energy = np.sum((self.y_win - ref) ** 2, axis=(0, 1)) + 1e-12  # per output, for normalisation
         self.idx = idx
+        self._rotor_cache: dict[tuple[float, ...], np.ndarray] = {}
+
+    def _rotor_of(self, values: tuple[float, ...]) -> np.ndarray:
+        """(N, 3) rotor states of the record's own voltages for the rotor parameters ``values`` (ROTOR_KEYS
+        order), computed once per value set: most trial parameter sets leave the rotors alone, and the
+        filters run over the whole record."""
+        if values not in self._rotor_cache:
+            if len(self._rotor_cache) > 64:
+                self._rotor_cache.clear()
+            own = self.params
+            self.params = own.replace(**dict(zip(ROTOR_KEYS, values)))
+            try:
+                self._rotor_cache[values] = self.rotor_states(self.u[None])[0]
+            finally:
+                self.params = own
+        return self._rotor_cache[values]
 
     def rotor_states(self, u_eff: np.ndarray) -> np.ndarray:
         """(P, N, 3) exact rotor/cross-filter states for inputs (P, N, 2) held per sample, from the steady state of u[0]."""
@@ -329,8 +345,17 @@ class _Windows:
                 u_eff = e.input_series(u_eff, self.ds.t)
         else:
             u_eff = np.broadcast_to(self.u, (p_count, n, 2))
-        rotor_keys = {"k1", "T11", "T10", "k2", "T21", "T20", "Tp"} & set(overrides or {})
-        if rotor_keys:  # one rotor model per parameter value
+        rotor_keys = set(ROTOR_KEYS) & set(overrides or {})
+        if not in_fx:  # the record's voltages: one rotor model per distinct set of rotor parameters
+            own = self.params.as_dict()
+            cols = [np.broadcast_to(np.asarray(overrides[k], float), (p_count,)) if k in rotor_keys else np.full(p_count, own[k])
+                    for k in ROTOR_KEYS]
+            rows = [tuple(float(c[i]) for c in cols) for i in range(p_count)]
+            if len(set(rows)) == 1:
+                rotor = np.broadcast_to(self._rotor_of(rows[0]), (p_count, n, 3))
+            else:
+                rotor = np.stack([self._rotor_of(r) for r in rows])
+        elif rotor_keys:  # one rotor model per parameter value
             base = self.params.as_dict()
             rotor = np.empty((p_count, n, 3))
             for i in range(p_count):
@@ -449,6 +474,9 @@ def _residuals(win: _Windows, effects: list[Effect], windows: np.ndarray, overri
     y = win.simulate(effects, p_count, windows, overrides=overrides)
     return ((y - win.y_win[windows][None]) / np.sqrt(win.energy)).reshape(p_count, -1)
 
+
+#: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
+ROTOR_KEYS = ("k1", "T11", "T10", "k2", "T21", "T20", "Tp")
 
 #: Effect parameters that the joint least-squares refit leaves to the grids (whole samples: no gradient).
 _GRID_ONLY = frozenset({"delay_s"})

@@ -13,6 +13,8 @@ from trms_sim.emulator import RigEmulator
 from trms_sim.link_auth import CMD_LABEL, MEAS_LABEL, AuthError, KeyFileError, Signer, Verifier, load_key, private_key_file
 from trms_sim.rig_protocol import CMD_SIZE, MEAS_SIZE, Command, decode_measurement, encode_command
 
+pytestmark = pytest.mark.wallclock
+
 KEY = bytes(range(32))
 
 

@@ -23,6 +23,8 @@ from trms_sim.rig_protocol import (
     encode_measurement,
 )
 
+pytestmark = pytest.mark.wallclock
+
 
 def test_datagrams_round_trip_and_a_damaged_one_is_refused_saying_why():
     c = Command(7, 3.25, 1.5)

@@ -10,6 +10,8 @@ import pytest
 
 from trms_sim.udp_proxy import Faults, UdpProxy
 
+pytestmark = pytest.mark.wallclock
+
 
 def _through(faults: Faults, n: int = 300, gap_s: float = 0.002) -> tuple[list[int], list[float], UdpProxy]:
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
