@@ -234,8 +234,7 @@ def _fminsearch_row(problem: TuningProblem, theirs: float) -> dict[str, Any]:
     """Nelder-Mead as the thesis's fminsearch runs it, for a printed row outside Table 4.1's box:
     no box (the gains kept >= 0, the orders in the law's domain), from the box's centre, fminsearch's
     default budget of 200 evaluations per parameter."""
-    lo = np.array([problem.bounds[n][0] for n in problem.names], float)
-    hi = np.array([problem.bounds[n][1] for n in problem.names], float)
+    lo, hi = problem.box()
     floor = np.array([0.0 if n in ("kp", "ki", "kd") else 1e-3 for n in problem.names])
     res = nelder_mead(problem.cost, lo, hi, evaluations=200 * len(problem.names), above=floor)
     x = np.array(res.x, float)

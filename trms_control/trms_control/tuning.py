@@ -104,6 +104,12 @@ class TuningProblem:
     def samples(self) -> int:
         return round(self.horizon_s / self.model.dt) + 1
 
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The search box (lower, upper), in the order of :attr:`names`."""
+        lo = np.array([self.bounds[n][0] for n in self.names], float)
+        hi = np.array([self.bounds[n][1] for n in self.names], float)
+        return lo, hi
+
     def config(self, x: np.ndarray) -> ControllerConfig:
         """The controller settings at the point x (ControllerConfigError if they are invalid)."""
         values = dict(zip(self.names, (float(v) for v in x)))
@@ -172,8 +178,7 @@ def tune(problem: TuningProblem, method: str = "pso", *, seed: int = 0, iteratio
     """
     if method not in METHODS:
         raise ValueError(f"method: {method!r} is not one of {tuple(METHODS)}")
-    lo = np.array([problem.bounds[n][0] for n in problem.names], float)
-    hi = np.array([problem.bounds[n][1] for n in problem.names], float)
+    lo, hi = problem.box()
     start = None if x0 is None else np.array([x0[n] for n in problem.names], float)
     res = search(method, problem.cost, problem.batch_cost, lo, hi, seed=seed, iterations=iterations, population=population, x0=start,
                  progress=progress)

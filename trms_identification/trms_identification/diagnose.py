@@ -307,13 +307,17 @@ class _Windows:
         if values not in self._rotor_cache:
             if len(self._rotor_cache) > 64:
                 self._rotor_cache.clear()
-            own = self.params
-            self.params = own.replace(**dict(zip(ROTOR_KEYS, values)))
-            try:
-                self._rotor_cache[values] = self.rotor_states(self.u[None])[0]
-            finally:
-                self.params = own
+            self._rotor_cache[values] = self._rotor_states_at(values, self.u[None])[0]
         return self._rotor_cache[values]
+
+    def _rotor_states_at(self, values: tuple[float, ...], u_eff: np.ndarray) -> np.ndarray:
+        """:meth:`rotor_states` with the rotor parameters ``values`` (ROTOR_KEYS order) instead of the window's."""
+        own = self.params
+        self.params = own.replace(**dict(zip(ROTOR_KEYS, values)))
+        try:
+            return self.rotor_states(u_eff)
+        finally:
+            self.params = own
 
     def rotor_states(self, u_eff: np.ndarray) -> np.ndarray:
         """(P, N, 3) exact rotor/cross-filter states for inputs (P, N, 2) held per sample, from the steady state of u[0]."""
@@ -346,23 +350,17 @@ class _Windows:
         else:
             u_eff = np.broadcast_to(self.u, (p_count, n, 2))
         rotor_keys = set(ROTOR_KEYS) & set(overrides or {})
+        own = self.params.as_dict()
+        cols = [np.broadcast_to(np.asarray(overrides[k], float), (p_count,)) if k in rotor_keys else np.full(p_count, own[k])
+                for k in ROTOR_KEYS]
+        rows = [tuple(float(c[i]) for c in cols) for i in range(p_count)]  # each parameter value's rotor parameters
         if not in_fx:  # the record's voltages: one rotor model per distinct set of rotor parameters
-            own = self.params.as_dict()
-            cols = [np.broadcast_to(np.asarray(overrides[k], float), (p_count,)) if k in rotor_keys else np.full(p_count, own[k])
-                    for k in ROTOR_KEYS]
-            rows = [tuple(float(c[i]) for c in cols) for i in range(p_count)]
             if len(set(rows)) == 1:
                 rotor = np.broadcast_to(self._rotor_of(rows[0]), (p_count, n, 3))
             else:
                 rotor = np.stack([self._rotor_of(r) for r in rows])
         elif rotor_keys:  # one rotor model per parameter value
-            base = self.params.as_dict()
-            rotor = np.empty((p_count, n, 3))
-            for i in range(p_count):
-                self_params = self.params
-                self.params = params_from_mapping({**base, **{k: float(np.asarray(overrides[k])[i]) for k in overrides}})
-                rotor[i] = self.rotor_states(u_eff[i:i + 1])[0]
-                self.params = self_params
+            rotor = np.stack([self._rotor_states_at(r, u_eff[i:i + 1])[0] for i, r in enumerate(rows)])
         else:
             rotor = self.rotor_states(u_eff)  # (P, N, 3)
         offsets = np.zeros((p_count, 2))
@@ -900,10 +898,10 @@ def _final_refit(model: _Model, every: np.ndarray, alpha: float) -> tuple[_Model
             p, _ = _fit_candidate(model.window(), cand, others, every)
             model.effects[i] = (cand, p, cand.build(p))
         fit = model.refit_parameters(every, effects=True)
-        weak = [t for t in model.effects if not _beyond_limits(t[1])]
+        weak = [f"{c.effect}:{c.channel}" for c, p, _e in model.effects if not _beyond_limits(p)]
         if weak:  # refitted to within its detection limit: no effect after all
-            dropped += [f"{c.effect}:{c.channel}" for c, _p, _e in weak]
-            model.effects = [t for t in model.effects if t not in weak]
+            dropped += weak
+            model.effects = [t for t in model.effects if _beyond_limits(t[1])]
             continue
         if not model.groups:
             break
