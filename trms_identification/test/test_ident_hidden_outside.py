@@ -10,9 +10,10 @@ def test_an_amplifier_saturating_below_the_range_is_never_given_a_vocabulary_nam
     run_suite(range(140, 143), "open_loop", 120.0, n_effects=0, outside="saturation")
 
 
-def test_an_encoder_scale_error_is_given_no_vocabulary_name_but_in_one_case_of_three():
-    # measured: 2 of 3 as parameter findings or unexplained; seed 144 names a main thrust drift (the issue asks none)
-    run_suite(range(143, 146), "closed_loop_calm", 180.0, n_effects=0, outside="encoder_scale", max_vocabulary_false=1)
+def test_an_encoder_scale_error_is_never_given_a_vocabulary_name():
+    # a pitch scale error is a thrust gain (and, in seed 144, a lighter beam with it, which a thrust drift mimics
+    # better than either group alone): measured 3 of 3 as parameter findings
+    run_suite(range(143, 146), "closed_loop_calm", 180.0, n_effects=0, outside="encoder_scale")
 
 
 def test_short_records_with_wrong_parameters_and_an_effect():

@@ -818,7 +818,9 @@ def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alph
     better, or replaces an effect by a group that explains the data as well. An axis's
     equation scaled as a whole moves the same (a stronger tail rotor is a lighter, less damped yaw with
     a weaker cross reaction), so forward selection can take a combination of terms for what one wrong
-    group explains: the simpler account wins."""
+    group explains: the simpler account wins. An effect is also replaced by two groups of its axis that
+    explain the data at least as well (a pitch encoder's scale error is a thrust gain and a lighter beam at
+    once, which a thrust drift mimics better than either group alone)."""
     def size(m: _Model) -> int:
         return len(m.groups) + len(m.effects)
 
@@ -830,6 +832,8 @@ def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alph
         for item in [*model.groups, *(c for c, _, _ in model.effects)]:
             rest = _without(model, item, est, refit=False)  # the replacement is fitted from the others' values
             rest_w = rest.window().costs(rest.y(val)[None], val)[0]
+            is_effect = not isinstance(item, ParameterGroup)
+            singles = []  # the same-axis groups tried in place of an effect, for pairs
             for cand in pool:
                 if cand.key in taken or _axis(cand) != _axis(item):
                     continue
@@ -840,29 +844,57 @@ def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alph
                     # stall in the valley between the two accounts): the axis's groups from their nominal values
                     trial, _fit = _with(rest.at_nominal([g for g in rest.groups if _axis(g) == _axis(cand)]), cand, est)
                     c_w = trial.window().costs(trial.y(val)[None], val)[0]
-                if c_w.sum() > 1.1 * cost:
-                    continue
-                # the replacement must pass the test any candidate passes, against the model without the item
-                # (a change that is not significant on its own does not replace one that is)
-                d_r = rest_w - c_w
-                if not (_paired_test(d_r)[1] < alpha and d_r.sum() >= min_gain * max(rest_w.sum(), 1e-12)):
-                    continue
-                if size(model) > 1:  # what the replacement leaves redundant goes
-                    trial = _eliminate(trial, est, val, alpha, min_gain)
+                if is_effect and isinstance(cand, ParameterGroup):
+                    singles.append((float(c_w.sum()), cand, trial))
+                if c_w.sum() <= 1.1 * cost:
+                    r = _replacement(model, cost_w, trial, c_w, rest_w, is_effect and isinstance(cand, ParameterGroup), 0,
+                                     est, val, alpha, min_gain)
+                    best = r if r is not None and (best is None or r[0] < best[0]) else best
+            if best is not None or not singles:
+                continue
+            # no single group replaces the effect: the two best ones, each with another group of the axis
+            tried = set()
+            for _c, first, t1 in sorted(singles, key=lambda s: s[0])[:2]:
+                for _c2, cand, _t in singles:
+                    if cand is first or frozenset((first.key, cand.key)) in tried:
+                        continue
+                    tried.add(frozenset((first.key, cand.key)))
+                    trial, _fit = _with(t1, cand, est)
                     c_w = trial.window().costs(trial.y(val)[None], val)[0]
-                d = c_w - cost_w
-                _, p_worse = _paired_test(d)
-                as_good = c_w.sum() <= 1.02 * cost and not p_worse < alpha  # explains the data as well (within 2 %)
-                # simpler and as good; or an effect that a parameter change explains as well (then it is not named)
-                simpler = as_good and (size(trial) < size(model) or (size(trial) == size(model) and isinstance(cand, ParameterGroup)
-                                                                     and not isinstance(item, ParameterGroup)))
-                better = size(trial) <= size(model) and c_w.sum() < 0.99 * cost
-                if (simpler or better) and (best is None or (size(trial), c_w.sum()) < best[0]):
-                    best = ((size(trial), float(c_w.sum())), trial)
+                    if c_w.sum() <= cost:
+                        r = _replacement(model, cost_w, trial, c_w, rest_w, True, 1, est, val, alpha, min_gain)
+                        best = r if r is not None and (best is None or r[0] < best[0]) else best
         if best is None:
             break
         model = best[1]
     return model
+
+
+def _replacement(model: _Model, cost_w: np.ndarray, trial: _Model, c_w: np.ndarray, rest_w: np.ndarray, replaces_effect: bool,
+                 extra: int, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> tuple[tuple[int, float], _Model] | None:
+    """``trial`` (validation costs ``c_w``) as a replacement of one item of ``model`` (``cost_w``; ``rest_w``: the
+    model without the item), with what it leaves redundant taken out, and its rank (size, cost); None when it
+    is not simpler and as good, nor as simple and better (``extra``: the groups it may add for an effect)."""
+    def size(m: _Model) -> int:
+        return len(m.groups) + len(m.effects)
+
+    cost = float(cost_w.sum())
+    # the replacement must pass the test any candidate passes, against the model without the item
+    # (a change that is not significant on its own does not replace one that is)
+    d_r = rest_w - c_w
+    if not (_paired_test(d_r)[1] < alpha and d_r.sum() >= min_gain * max(rest_w.sum(), 1e-12)):
+        return None
+    if size(model) > 1 or extra:  # what the replacement leaves redundant goes
+        trial = _eliminate(trial, est, val, alpha, min_gain)
+        c_w = trial.window().costs(trial.y(val)[None], val)[0]
+    _, p_worse = _paired_test(c_w - cost_w)
+    as_good = c_w.sum() <= 1.02 * cost and not p_worse < alpha  # explains the data as well (within 2 %)
+    if extra:  # groups in place of an effect: only when they explain the data at least as well
+        ok = replaces_effect and size(trial) <= size(model) + extra and c_w.sum() <= cost and not p_worse < alpha
+    else:  # simpler and as good; or an effect that a parameter change explains as well (then it is not named)
+        simpler = as_good and (size(trial) < size(model) or (size(trial) == size(model) and replaces_effect))
+        ok = simpler or (size(trial) <= size(model) and c_w.sum() < 0.99 * cost)
+    return ((size(trial), float(c_w.sum())), trial) if ok else None
 
 
 def _eliminate(model: _Model, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> _Model:
