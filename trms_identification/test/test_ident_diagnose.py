@@ -149,3 +149,18 @@ def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(
     assert {"pitch_inertia"} <= set(kinds["added_mass"])
     assert all(g in ("pitch_inertia", "yaw_inertia", "gravity") or at_bound for g, at_bound in kinds["added_mass"].items())
     assert set(kinds["friction"]) <= {"pitch_friction", "yaw_friction"} and kinds["friction"]
+
+
+@pytest.mark.parametrize("num, den", [((0.9,), (1.0, 0.8)), ((0.55,), (1.0, 1 / 1.1 + 0.5, 0.5 / 1.1)), ((2.0,), (1.0, 30.0, 200.0)),
+                                      ((1.0,), (1.0, 2.0, 1.0)), ((1.0, 2.0), (1.0, 3.0, 2.0))])
+def test_the_rotor_models_closed_form_zoh_matches_scipy(num, den):
+    """The closed-form zero-order hold of the rotor and cross-reaction filters (and the fallback for
+    repeated poles or a numerator with a zero) gives scipy's coefficients."""
+    from scipy import signal
+
+    from trms_identification.diagnose import _zoh
+
+    n, d = _zoh.__wrapped__(num, den, 0.01)
+    n_ref, d_ref, _ = signal.cont2discrete((list(num), list(den)), 0.01, method="zoh")
+    np.testing.assert_allclose(np.squeeze(n), np.squeeze(n_ref), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(d, d_ref, rtol=1e-12, atol=1e-15)

@@ -7,6 +7,6 @@ from hidden_suite import run_suite
 
 
 def test_wrong_parameters_alone_are_named_as_parameter_findings():
-    # measured 7 of 8 (the issue asks 95 %): seed 107 names a weaker tail rotor but not the lighter yaw beside
-    # it (a yaw torque scaled as a whole moves the same: in a closed yaw loop the two are nearly one change)
-    run_suite(range(100, 108), "closed_loop_calm", 180.0, n_effects=0, n_groups=3, min_named=0.87)
+    # measured 8 of 8; seed 107's lighter yaw beside a weaker tail rotor was missed while the yaw inertia's fit
+    # stalled at its nominal value (a kink of the windowed cost finer than the Jacobian's step)
+    run_suite(range(100, 108), "closed_loop_calm", 180.0, n_effects=0, n_groups=3)

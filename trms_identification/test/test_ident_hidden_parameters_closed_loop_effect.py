@@ -6,7 +6,8 @@ from hidden_suite import run_suite
 
 
 def test_wrong_parameters_and_one_effect_are_told_apart():
-    # measured 6 of 8 (the issue asks 95 %): a tail dead zone of 0.5 V beside a 25 % weaker tail rotor is one
-    # change in this calm loop (the truth predicts the estimation windows no better than the weaker rotor
-    # alone), and a main backlash beside a slower main rotor and a heavier beam is not told apart
-    run_suite(range(108, 116), "closed_loop_calm", 180.0, n_effects=1, n_groups=2, min_named=0.75)
+    # measured 7 of 8 (the issue asks 95 %): seed 112's main backlash of 0.53 V beside a faster main rotor and a
+    # heavier beam is not found (the backlash never passes the test; a tail delay and a weak yaw cable are
+    # named in its place). Seed 109's tail dead zone beside a weaker tail rotor is found since the joint fit
+    # also starts halfway between the nominal and the accepted thrust gain
+    run_suite(range(108, 116), "closed_loop_calm", 180.0, n_effects=1, n_groups=2, min_named=0.87)

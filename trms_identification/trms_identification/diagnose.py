@@ -30,13 +30,19 @@ alone cannot vouch for (an effect met in a few windows: a yaw stop, a rotor reve
 fold: fitted on the validation windows, tested on the estimation ones, and the test runs over every
 window, each judged by a fit that did not see it. An effect on a rotor whose thrust gain or lag is
 already accepted is fitted jointly with that group (its grids with the group at the nominal values,
-then both by least squares), so that a group that soaked up the effect (a thrust gain lowered for a
-dead zone or a drift) does not hide it. Accepted candidates are added one at a time (up to
+and again halfway between the nominal and the accepted values, then both by least squares from each
+start), so that a group that soaked up the effect (a thrust gain lowered for a dead zone or a drift)
+does not hide it. A new group whose fit does not leave the nominal values is probed 5 % on either side
+and refitted from a better probe (the windowed cost has kinks finer than the Jacobian's step).
+Accepted candidates are added one at a time (up to
 ``max_effects`` effects and ``max_groups`` groups), the best first; after each, everything accepted is
 refitted together by least squares, so that a grid's resolution is not left for a parameter to soak
 up. Backward elimination then takes out whatever the others explain as well (an effect that a
-parameter change explains as well is not named, and the other way round); a replacement must itself
-pass the test against the model without what it replaces. At the end everything
+parameter change explains as well is not named, and the other way round), and a same-axis group
+replaces an accepted item when it is simpler and as good, or as simple and better; an effect that no
+single group replaces is tried against two groups of its axis (a pitch encoder's scale error is a
+thrust gain and a lighter beam at once). A replacement must itself pass the test against the model
+without what it replaces. At the end everything
 selected is refitted together on all windows (an effect refitted to within its detection limit is
 dropped); 95 % intervals of the parameters come from the
 window-clustered (sandwich) covariance of the least-squares fit; a group whose factors are then not
@@ -200,6 +206,7 @@ PARAMETER_GROUPS = (
 #: Smallest factor on a parameter that is taken as a change (log), and the search bounds of a factor (log).
 PARAMETER_DETECTION_LOG = math.log(1.03)
 PARAMETER_BOUND_LOG = math.log(20.0)
+PARAMETER_PROBE_LOG = math.log(1.05)
 
 
 def parameter_groups(ds: Dataset, params: ModelParams, *, lock_pitch: bool = False, lock_yaw: bool = False) -> list[ParameterGroup]:
@@ -398,7 +405,26 @@ class _Windows:
 
 @functools.lru_cache(maxsize=256)
 def _zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation of num/den (cached: the rotor models repeat across candidates)."""
+    """Zero-order-hold discretisation of num/den (cached: the rotor models repeat across candidates). The
+    rotor models, a constant over a monic first- or second-order denominator with real distinct poles,
+    in closed form from the sampled step response (a least-squares fit of a lag asks for a new one at
+    every evaluation, and a matrix exponential costs a hundred times more); anything else by
+    :func:`scipy.signal.cont2discrete`."""
+    if len(num) == 1 and den[0] == 1.0 and len(den) in (2, 3):
+        c = num[0]
+        if len(den) == 2 and den[1] > 0.0:  # c / (s + b)
+            pole = math.exp(-den[1] * dt)
+            return np.array([[0.0, c / den[1] * (1.0 - pole)]]), np.array([1.0, -pole])
+        disc = den[1] ** 2 - 4.0 * den[2] if len(den) == 3 else -1.0
+        if disc > 1e-12 * den[1] ** 2 and den[2] > 0.0:  # c / ((s + b)(s + q)), b != q
+            root = math.sqrt(disc)
+            b, q = (den[1] + root) / 2.0, (den[1] - root) / 2.0
+            pb, pq = math.exp(-b * dt), math.exp(-q * dt)
+            # step response c/(b q) + B e^(-b t) + C e^(-q t), times (1 - z^-1)
+            a0, b0, c0 = c / (b * q), c / (b * (b - q)), c / (q * (q - b))
+            n1 = -a0 * (pb + pq) - b0 * (1.0 + pq) - c0 * (1.0 + pb)
+            n0 = a0 * pb * pq + b0 * pq + c0 * pb
+            return np.array([[0.0, n1, n0]]), np.array([1.0, -(pb + pq), pb * pq])
     n, d, _ = signal.cont2discrete((list(num), list(den)), dt, method="zoh")
     return n, d
 
@@ -590,11 +616,12 @@ class _Model:
         m.groups, m.logf, m.effects = list(self.groups), dict(self.logf), list(self.effects)
         return m
 
-    def at_nominal(self, groups: list[ParameterGroup]) -> _Model:
-        """A copy with the factors of ``groups`` back at the nominal values (the groups stay selected)."""
+    def at_nominal(self, groups: list[ParameterGroup], fraction: float = 0.0) -> _Model:
+        """A copy with the factors of ``groups`` back at the nominal values (the groups stay selected), or
+        ``fraction`` of the way (in log) from the nominal to their present values."""
         names = {n for g in groups for t in g.free for n in t}
         m = self.copy()
-        m.logf = {k: v for k, v in m.logf.items() if k not in names}
+        m.logf = {k: (v * fraction if k in names else v) for k, v in m.logf.items() if fraction or k not in names}
         return m
 
     def refit_parameters(self, windows: np.ndarray, *, effects: bool = False) -> _Fit | None:
@@ -776,8 +803,26 @@ def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | Non
     squares) or effect (its grids, then everything by least squares) on ``est``."""
     trial = model.copy()
     if isinstance(cand, ParameterGroup):
-        fit = _lsq(model.win0, [], est, [*model.free, *cand.free], np.r_[model.x, np.zeros(len(cand.free))],
-                   slots=[(c, q) for c, q, _ in model.effects])
+        free, slots = [*model.free, *cand.free], [(c, q) for c, q, _ in model.effects]
+        fit = _lsq(model.win0, [], est, free, np.r_[model.x, np.zeros(len(cand.free))], slots=slots)
+        k = len(model.free)
+        if np.max(np.abs(fit.x[k:])) < PARAMETER_DETECTION_LOG:
+            # the fit did not leave the nominal values: the windowed cost has kinks finer than the Jacobian's
+            # step (friction's sign, a stop), so a start can stall; probe 5 % on either side of each new factor
+            probes = []
+            for j in range(len(cand.free)):
+                for step in (PARAMETER_PROBE_LOG, -PARAMETER_PROBE_LOG):
+                    x = fit.x.copy()
+                    x[k + j] += step
+                    probes.append(x)
+            X = np.array(probes)
+            slots = [(c, q) for (c, _q), q in zip(slots, fit.effect_values)]  # the effects where the fit left them
+            r = _residuals(model.win0, [c.build(q) for c, q in slots], est, _overrides(model.win0.params.as_dict(), free, X),
+                           X.shape[0])
+            probe_cost = np.sum(r ** 2, axis=1)
+            if probe_cost.min() < 0.98 * fit.cost:  # a better start, not a kink's noise
+                retry = _lsq(model.win0, [], est, free, X[int(np.argmin(probe_cost))], slots=slots)
+                fit = retry if retry.cost < fit.cost else fit
         trial.groups.append(cand)
         trial.logf = fit.log_factors()
         trial.effects = [(c, q, c.build(q)) for (c, _q, _e), q in zip(model.effects, fit.effect_values)]
@@ -790,18 +835,23 @@ def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | Non
 def _with_effect(model: _Model, cand: Candidate, est: np.ndarray) -> _Model | None:
     """The model with one more rotor effect fitted jointly with the accepted groups of its rotor (None when
     it has none): the effect's grids on the model with those groups at their nominal values (a group that has
-    soaked up the effect, a thrust gain lowered for a dead zone, would hide it), then every group and
-    effect refitted together by least squares from there. A parameter change does not swallow an
-    effect that explains the data better."""
+    soaked up the effect, a thrust gain lowered for a dead zone, would hide it), and again with them halfway
+    (in log) between the nominal and the accepted values (the joint fit has a valley between the two
+    accounts), then from each start every group and effect refitted together by least squares; the better
+    fit on ``est``. A parameter change does not swallow an effect that explains the data better."""
     rotors = {"main", "tail"} if cand.channel == "both" else {cand.channel}
     same = [g for g in model.groups if g.channel in rotors]  # a rotor's effect beside that rotor's thrust gain or lag
     if not same:
         return None
-    trial = model.at_nominal(same)
-    p0, _ = _fit_candidate(trial.window(), cand, trial.effect_list, est)
-    trial.effects.append((cand, p0, cand.build(p0)))
-    trial.refit_parameters(est, effects=True)
-    return trial
+    best, best_cost = None, np.inf
+    for fraction in (0.0, 0.5):
+        trial = model.at_nominal(same, fraction)
+        p0, _ = _fit_candidate(trial.window(), cand, trial.effect_list, est)
+        trial.effects.append((cand, p0, cand.build(p0)))
+        fit = trial.refit_parameters(est, effects=True)
+        if fit.cost < best_cost:
+            best, best_cost = trial, fit.cost
+    return best
 
 
 def _axis(item: Any) -> str:
