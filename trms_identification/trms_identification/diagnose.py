@@ -871,9 +871,6 @@ def _swap(model: _Model, pool: list[Any], est: np.ndarray, val: np.ndarray, alph
     group explains: the simpler account wins. An effect is also replaced by two groups of its axis that
     explain the data at least as well (a pitch encoder's scale error is a thrust gain and a lighter beam at
     once, which a thrust drift mimics better than either group alone)."""
-    def size(m: _Model) -> int:
-        return len(m.groups) + len(m.effects)
-
     for _ in range(3):
         cost_w = model.window().costs(model.y(val)[None], val)[0]
         cost = float(cost_w.sum())
