@@ -410,14 +410,13 @@ def _zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.
     in closed form from the sampled step response (a least-squares fit of a lag asks for a new one at
     every evaluation, and a matrix exponential costs a hundred times more); anything else by
     :func:`scipy.signal.cont2discrete`."""
-    if len(num) == 1 and den[0] == 1.0 and len(den) in (2, 3):
+    if len(num) == 1 and den[0] == 1.0:
         c = num[0]
         if len(den) == 2 and den[1] > 0.0:  # c / (s + b)
             pole = math.exp(-den[1] * dt)
             return np.array([[0.0, c / den[1] * (1.0 - pole)]]), np.array([1.0, -pole])
-        disc = den[1] ** 2 - 4.0 * den[2] if len(den) == 3 else -1.0
-        if disc > 1e-12 * den[1] ** 2 and den[2] > 0.0:  # c / ((s + b)(s + q)), b != q
-            root = math.sqrt(disc)
+        if len(den) == 3 and den[2] > 0.0 and den[1] ** 2 - 4.0 * den[2] > 1e-12 * den[1] ** 2:  # c / ((s + b)(s + q)), b != q
+            root = math.sqrt(den[1] ** 2 - 4.0 * den[2])
             b, q = (den[1] + root) / 2.0, (den[1] - root) / 2.0
             pb, pq = math.exp(-b * dt), math.exp(-q * dt)
             # step response c/(b q) + B e^(-b t) + C e^(-q t), times (1 - z^-1)
@@ -610,6 +609,11 @@ class _Model:
             w0 = self.win0
             self._win = _Windows(w0.ds, params, 0.0, w0.lock_pitch, w0.lock_yaw, starts=w0.starts, length=w0.L)
         return self._win
+
+    @property
+    def size(self) -> int:
+        """How many groups and effects are selected."""
+        return len(self.groups) + len(self.effects)
 
     def copy(self) -> _Model:
         m = _Model(self.win0)
@@ -922,32 +926,29 @@ def _replacement(model: _Model, cost_w: np.ndarray, trial: _Model, c_w: np.ndarr
     """``trial`` (validation costs ``c_w``) as a replacement of one item of ``model`` (``cost_w``; ``rest_w``: the
     model without the item), with what it leaves redundant taken out, and its rank (size, cost); None when it
     is not simpler and as good, nor as simple and better (``extra``: the groups it may add for an effect)."""
-    def size(m: _Model) -> int:
-        return len(m.groups) + len(m.effects)
-
     cost = float(cost_w.sum())
     # the replacement must pass the test any candidate passes, against the model without the item
     # (a change that is not significant on its own does not replace one that is)
     d_r = rest_w - c_w
     if not (_paired_test(d_r)[1] < alpha and d_r.sum() >= min_gain * max(rest_w.sum(), 1e-12)):
         return None
-    if size(model) > 1 or extra:  # what the replacement leaves redundant goes
+    if model.size > 1 or extra:  # what the replacement leaves redundant goes
         trial = _eliminate(trial, est, val, alpha, min_gain)
         c_w = trial.window().costs(trial.y(val)[None], val)[0]
     _, p_worse = _paired_test(c_w - cost_w)
     as_good = c_w.sum() <= 1.02 * cost and not p_worse < alpha  # explains the data as well (within 2 %)
     if extra:  # groups in place of an effect: only when they explain the data at least as well
-        ok = replaces_effect and size(trial) <= size(model) + extra and c_w.sum() <= cost and not p_worse < alpha
+        ok = replaces_effect and trial.size <= model.size + extra and c_w.sum() <= cost and not p_worse < alpha
     else:  # simpler and as good; or an effect that a parameter change explains as well (then it is not named)
-        simpler = as_good and (size(trial) < size(model) or (size(trial) == size(model) and replaces_effect))
-        ok = simpler or (size(trial) <= size(model) and c_w.sum() < 0.99 * cost)
-    return ((size(trial), float(c_w.sum())), trial) if ok else None
+        simpler = as_good and (trial.size < model.size or (trial.size == model.size and replaces_effect))
+        ok = simpler or (trial.size <= model.size and c_w.sum() < 0.99 * cost)
+    return ((trial.size, float(c_w.sum())), trial) if ok else None
 
 
 def _eliminate(model: _Model, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> _Model:
     """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
     well is taken out; the weakest first, until every one left is needed."""
-    while len(model.groups) + len(model.effects) > 1:
+    while model.size > 1:
         cost = model.window().costs(model.y(val)[None], val)[0]
         worst = None
         for item in [*model.groups, *(c for c, _, _ in model.effects)]:
