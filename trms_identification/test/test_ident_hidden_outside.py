@@ -17,12 +17,13 @@ def test_an_encoder_scale_error_is_never_given_a_vocabulary_name():
 
 
 def test_short_records_with_wrong_parameters_and_an_effect():
-    # measured on 90 s: 3 of 4 named with parameters within 20 % (the issue asks 95 %); seed 148 names the cross
-    # reaction's lead-lag for a faster tail rotor with a tail drift (9 validation windows: too few to tell them)
-    run_suite(range(146, 150), "closed_loop_calm", 90.0, n_effects=1, n_groups=1, min_named=0.75)
+    # measured on 90 s: 4 of 4 named with parameters within 20 %; seed 148's faster tail rotor with a tail drift
+    # is found by the second search path (the first took the cross reaction's lead-lag: 187 times the noise left)
+    run_suite(range(146, 150), "closed_loop_calm", 90.0, n_effects=1, n_groups=1)
 
 
 def test_noisy_records_with_wrong_parameters_and_an_effect():
-    # measured at 5 mrad: 2 of 4 named with parameters within 20 % (the issue asks 95 %); the effect is found,
-    # a wrong parameter of 9-26 % is lost in the noise in the other two
-    run_suite(range(150, 154), "closed_loop_calm", 180.0, n_effects=1, n_groups=2, noise_rad=0.005, min_named=0.5)
+    # measured at 5 mrad: 3 of 4 named with parameters within 20 % (the issue asks 95 %); in seed 153 the tail rotor
+    # 9 % stronger stays inside the tail asymmetry's backward gain (they keep their product) and the yaw inertia
+    # 9 % low is lost in the noise (the truth predicts the validation windows 0.5 % better than without it)
+    run_suite(range(150, 154), "closed_loop_calm", 180.0, n_effects=1, n_groups=2, noise_rad=0.005, min_named=0.75)

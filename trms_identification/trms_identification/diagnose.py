@@ -33,7 +33,8 @@ already accepted is fitted jointly with that group (its grids with the group at 
 and again halfway between the nominal and the accepted values, then both by least squares from each
 start), so that a group that soaked up the effect (a thrust gain lowered for a dead zone or a drift)
 does not hide it. A new group whose fit does not leave the nominal values is probed 5 % on either side
-and refitted from a better probe (the windowed cost has kinks finer than the Jacobian's step).
+and refitted from a better probe (the windowed cost has kinks finer than the Jacobian's step). An
+accepted delay (whole samples: no gradient) gets its grid again when a group joins it.
 Accepted candidates are added one at a time (up to
 ``max_effects`` effects and ``max_groups`` groups), the best first; after each, everything accepted is
 refitted together by least squares, so that a grid's resolution is not left for a parameter to soak
@@ -42,9 +43,12 @@ parameter change explains as well is not named, and the other way round), and a 
 replaces an accepted item when it is simpler and as good, or as simple and better; an effect that no
 single group replaces is tried against two groups of its axis (a pitch encoder's scale error is a
 thrust gain and a lighter beam at once). A replacement must itself pass the test against the model
-without what it replaces. At the end everything
-selected is refitted together on all windows (an effect refitted to within its detection limit is
-dropped); 95 % intervals of the parameters come from the
+without what it replaces. When the selected model (everything refitted together on the estimation
+windows) leaves the error above 1.5 ``stop_factor`` times the noise, the whole search runs again without
+its first choice, and that path is kept when it lowers the validation error significantly and by at
+least ``min_gain`` for each term more (greedy selection can take for one term what two explain far
+better). At the end everything selected is refitted together on all windows (an
+effect refitted to within its detection limit is dropped); 95 % intervals of the parameters come from the
 window-clustered (sandwich) covariance of the least-squares fit; a group whose factors are then not
 significantly off the nominal values is dropped; groups whose estimates are correlated above 0.9
 and are not each significant alone are one finding that says the data cannot tell them apart. The
@@ -207,6 +211,8 @@ PARAMETER_GROUPS = (
 PARAMETER_DETECTION_LOG = math.log(1.03)
 PARAMETER_BOUND_LOG = math.log(20.0)
 PARAMETER_PROBE_LOG = math.log(1.05)
+#: Error left (times ``stop_factor`` times the noise) above which the search runs again without its first choice.
+SECOND_PATH_NOISE = 1.5
 
 
 def parameter_groups(ds: Dataset, params: ModelParams, *, lock_pitch: bool = False, lock_yaw: bool = False) -> list[ParameterGroup]:
@@ -680,12 +686,67 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                          elapsed_s=time.monotonic() - started, params=params)
     noise = {name: noise_level(ds.y[:, i]) for i, name in enumerate(OUTPUTS)}
     y_nom_val = win.simulate([], 1, val)[0]
-    cost_nom_val = win.costs(y_nom_val[None], val)[0]
     fit_nominal = _fits(win, y_nom_val, val)
     rms_nom = {name: float(np.sqrt(np.mean((win.y_win[val][..., i] - y_nom_val[..., i]) ** 2))) for i, name in enumerate(OUTPUTS)}
     every_candidate: list[Any] = [*candidates(ds), *(parameter_groups(ds, params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
                                                      if parameters else [])]
-    pool = every_candidate
+    search = dict(alpha=alpha, min_gain=min_gain, max_effects=max_effects, max_groups=max_groups, parameters=parameters,
+                  stop_factor=stop_factor, progress=progress)
+    model, tested, first = _search(win, every_candidate, est, val, noise, y_nom_val, params, **search)
+    polished = _polish(model, est)  # judged with everything refitted together; the final refit starts from the selection's values
+    left = _left(polished, win, val, noise) if first is not None else 0.0
+    if left > SECOND_PATH_NOISE * stop_factor:
+        # greedy selection can take a first step that an account of two terms beats by far (a cross reaction's
+        # lead-lag for a faster tail rotor with a thrust drift): with the error still above the noise, the search
+        # again without its first choice; that path is kept when it explains the validation windows better
+        # (paired test, and by at least min_gain for each term more)
+        if progress:
+            print(f"  {[g.name for g in model.groups] + [c.key for c, _, _ in model.effects]} leave {left:.3g} times the noise: "
+                  f"the search again without {first}", flush=True)
+        alt, tested_alt, _ = _search(win, every_candidate, est, val, noise, y_nom_val, params, exclude=frozenset({first}), **search)
+        alt = _polish(alt, est)
+        c_m, c_a = (win.costs((m.y(val) if m.size else y_nom_val)[None], val)[0] for m in (polished, alt))
+        d = c_m - c_a
+        extra = max(1, alt.size - model.size)  # each term more pays its min_gain
+        better = alt.size > 0 and _paired_test(d)[1] < alpha and c_a.sum() <= (1.0 - min_gain) ** extra * c_m.sum()
+        for t in tested_alt:
+            t["path"] = 2
+        tested += tested_alt
+        if progress:
+            print(f"  second path {[g.name for g in alt.groups] + [c.key for c, _, _ in alt.effects]}: "
+                  f"{'kept' if better else 'not kept'} (validation cost {c_a.sum():.4g} against {c_m.sum():.4g})", flush=True)
+        if better:
+            model = alt
+    model, cov, dropped = _final_refit(model, np.arange(w), alpha)
+    effects = model.effect_list
+    y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
+    fit_extended = _fits(win, y_ext_val, val)
+    findings = [*_effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
+                *_group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
+    findings.sort(key=lambda f: -max(f.gain.values()))
+    if findings:
+        verdict = "explained"
+    else:
+        within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
+        verdict = "none" if within else "unexplained"
+    departures = _departures(win, y_nom_val, val, noise)
+    series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
+              "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
+    return Diagnosis(verdict, findings, {k: round(v, 2) for k, v in fit_nominal.items()},
+                     {k: round(v, 2) for k, v in fit_extended.items()}, scheme, split, tested, "",
+                     noise, rms_nom, departures, time.monotonic() - started, effects, series, model.params(), dropped)
+
+
+def _search(win: _Windows, every_candidate: list[Any], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
+            y_nom_val: np.ndarray, params: ModelParams, *, alpha: float, min_gain: float, max_effects: int, max_groups: int,
+            parameters: bool, stop_factor: float, progress: bool, exclude: frozenset[str] = frozenset()
+            ) -> tuple[_Model, list[dict[str, Any]], str | None]:
+    """Forward selection (the best candidate of each round that passes the validation test), then backward
+    elimination and same-axis replacement: the selected model, every candidate tested, and the key of the
+    first one accepted. Candidates in ``exclude`` are not tried."""
+    cost_nom_val = win.costs(y_nom_val[None], val)[0]
+    pool = [c for c in every_candidate if c.key not in exclude]
+    first = None
     model = _Model(win)
     tested: list[dict[str, Any]] = []
     current_val_cost = cost_nom_val
@@ -775,6 +836,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             model.refit_parameters(est, effects=True)  # the grid's value refined, with every group, by least squares
             cv = win.costs(model.y(val)[None], val)[0]
         current_val_cost = cv
+        first = first or cand.key
         # the next round tries every other candidate on top of this one (one that the first effect's
         # error hid can rank low in this round)
         pool = [r[3][0] for r in results if r[3][0] is not cand]
@@ -782,24 +844,28 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     if parameters:
         model = _swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
                       est, val, alpha, min_gain)
-    model, cov, dropped = _final_refit(model, np.arange(w), alpha)
-    effects = model.effect_list
-    y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
-    fit_extended = _fits(win, y_ext_val, val)
-    findings = [*_effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
-                *_group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
-    findings.sort(key=lambda f: -max(f.gain.values()))
-    if findings:
-        verdict = "explained"
-    else:
-        within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
-        verdict = "none" if within else "unexplained"
-    departures = _departures(win, y_nom_val, val, noise)
-    series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
-              "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
-    return Diagnosis(verdict, findings, {k: round(v, 2) for k, v in fit_nominal.items()},
-                     {k: round(v, 2) for k, v in fit_extended.items()}, scheme, split, tested, "",
-                     noise, rms_nom, departures, time.monotonic() - started, effects, series, model.params(), dropped)
+    return model, tested, first
+
+
+def _polish(model: _Model, est: np.ndarray) -> _Model:
+    """A copy with everything selected refitted together on ``est`` (each effect's grids given the others, then
+    one least-squares fit of all): the selection's fits were made one term at a time."""
+    m = model.copy()
+    if not m.size:
+        return m
+    m.refit_parameters(est)
+    for i, (cand, _p, _e) in enumerate(m.effects):
+        others = [e for j, (_, _, e) in enumerate(m.effects) if j != i]
+        p, _ = _fit_candidate(m.window(), cand, others, est)
+        m.effects[i] = (cand, p, cand.build(p))
+    m.refit_parameters(est, effects=True)
+    return m
+
+
+def _left(model: _Model, win: _Windows, val: np.ndarray, noise: dict[str, float]) -> float:
+    """The model's validation RMS error over the data's noise, in the output where that is largest."""
+    y = model.y(val)
+    return max(float(np.sqrt(np.mean((win.y_win[val][..., i] - y[..., i]) ** 2))) / noise[o] for i, o in enumerate(OUTPUTS))
 
 
 def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | None]:
@@ -830,10 +896,35 @@ def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | Non
         trial.groups.append(cand)
         trial.logf = fit.log_factors()
         trial.effects = [(c, q, c.build(q)) for (c, _q, _e), q in zip(model.effects, fit.effect_values)]
-        return trial, fit
+        return _regrid(trial, fit, est)
     p, _ = _fit_candidate(model.window(), cand, model.effect_list, est)
     trial.effects.append((cand, p, cand.build(p)))
     return trial, trial.refit_parameters(est, effects=True)
+
+
+def _regrid(trial: _Model, fit: _Fit, est: np.ndarray) -> tuple[_Model, _Fit]:
+    """A whole-sample delay has no gradient, so the least-squares fit of a new group leaves it where its grid put it;
+    a delay taken for what the group explains (the main rotor's lag seen in the yaw through the cross reaction)
+    moves with that group: its grid again at the fitted factors, and everything refitted from there when the
+    delay moved (kept when the fit is better)."""
+    moved = []
+    for i, (c, q, _e) in enumerate(trial.effects):
+        if _GRID_ONLY & set(q):
+            others = [e for j, (_, _, e) in enumerate(trial.effects) if j != i]
+            p, _ = _fit_candidate(trial.window(), c, others, est)
+            if p != q:
+                moved.append((i, (c, {**q, **p})))
+    if not moved:
+        return trial, fit
+    slots = [(c, q) for c, q, _e in trial.effects]
+    for i, slot in moved:
+        slots[i] = slot
+    refit = _lsq(trial.win0, [], est, trial.free, trial.x, slots=slots)
+    if refit.cost >= fit.cost:
+        return trial, fit
+    trial.logf = refit.log_factors()
+    trial.effects = [(c, q, c.build(q)) for (c, _q), q in zip(slots, refit.effect_values)]
+    return trial, refit
 
 
 def _with_effect(model: _Model, cand: Candidate, est: np.ndarray) -> _Model | None:
