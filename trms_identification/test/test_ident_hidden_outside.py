@@ -18,7 +18,8 @@ def test_an_encoder_scale_error_is_never_given_a_vocabulary_name():
 
 def test_short_records_with_wrong_parameters_and_an_effect():
     # measured on 90 s: 4 of 4 named with parameters within 20 %; seed 148's faster tail rotor with a tail drift
-    # is found by the second search path (the first took the cross reaction's lead-lag: 187 times the noise left)
+    # is found by the second search path (the first took the cross reaction's lead-lag: 213 times the noise and
+    # 12 % of the nominal validation cost left)
     run_suite(range(146, 150), "closed_loop_calm", 90.0, n_effects=1, n_groups=1)
 
 

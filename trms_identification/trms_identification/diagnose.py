@@ -211,8 +211,10 @@ PARAMETER_GROUPS = (
 PARAMETER_DETECTION_LOG = math.log(1.03)
 PARAMETER_BOUND_LOG = math.log(20.0)
 PARAMETER_PROBE_LOG = math.log(1.05)
-#: Error left (times ``stop_factor`` times the noise) above which the search runs again without its first choice.
+#: The search runs again without its first choice when the selected model leaves more than this (times
+#: ``stop_factor`` times the noise) and more than ``SECOND_PATH_SHARE`` of the nominal model's validation cost.
 SECOND_PATH_NOISE = 1.5
+SECOND_PATH_SHARE = 0.03
 
 
 def parameter_groups(ds: Dataset, params: ModelParams, *, lock_pitch: bool = False, lock_yaw: bool = False) -> list[ParameterGroup]:
@@ -621,6 +623,26 @@ class _Model:
         """How many groups and effects are selected."""
         return len(self.groups) + len(self.effects)
 
+    @property
+    def names(self) -> list[str]:
+        """The selected groups' names and effects' keys (for progress lines)."""
+        return [g.name for g in self.groups] + [c.key for c, _, _ in self.effects]
+
+    def regrid_effects(self, windows: np.ndarray, only: frozenset[str] | None = None) -> list[int]:
+        """Each effect's parameters by its grids again on ``windows``, given the others as they stand (in order,
+        in place; with ``only``, just the effects that have one of those parameters): the indices that moved.
+        Whole-sample delays have no gradient, so a least-squares fit alone leaves them where a grid put them."""
+        moved = []
+        for i, (cand, q, _e) in enumerate(self.effects):
+            if only is not None and not only & set(q):
+                continue
+            others = [e for j, (_, _, e) in enumerate(self.effects) if j != i]
+            p, _ = _fit_candidate(self.window(), cand, others, windows)
+            if p != q:
+                moved.append(i)
+            self.effects[i] = (cand, p, cand.build(p))
+        return moved
+
     def copy(self) -> _Model:
         m = _Model(self.win0)
         m.groups, m.logf, m.effects = list(self.groups), dict(self.logf), list(self.effects)
@@ -687,21 +709,23 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     noise = {name: noise_level(ds.y[:, i]) for i, name in enumerate(OUTPUTS)}
     y_nom_val = win.simulate([], 1, val)[0]
     fit_nominal = _fits(win, y_nom_val, val)
-    rms_nom = {name: float(np.sqrt(np.mean((win.y_win[val][..., i] - y_nom_val[..., i]) ** 2))) for i, name in enumerate(OUTPUTS)}
+    rms_nom = dict(zip(OUTPUTS, _rms(win, y_nom_val, val)))
     every_candidate: list[Any] = [*candidates(ds), *(parameter_groups(ds, params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
                                                      if parameters else [])]
     search = dict(alpha=alpha, min_gain=min_gain, max_effects=max_effects, max_groups=max_groups, parameters=parameters,
                   stop_factor=stop_factor, progress=progress)
     model, tested, first = _search(win, every_candidate, est, val, noise, y_nom_val, params, **search)
     polished = _polish(model, est)  # judged with everything refitted together; the final refit starts from the selection's values
-    left = _left(polished, win, val, noise) if first is not None else 0.0
-    if left > SECOND_PATH_NOISE * stop_factor:
+    left, share = _left(polished, win, val, noise, y_nom_val) if first is not None else (0.0, 0.0)
+    if left > SECOND_PATH_NOISE * stop_factor and share > SECOND_PATH_SHARE:
         # greedy selection can take a first step that an account of two terms beats by far (a cross reaction's
-        # lead-lag for a faster tail rotor with a thrust drift): with the error still above the noise, the search
-        # again without its first choice; that path is kept when it explains the validation windows better
-        # (paired test, and by at least min_gain for each term more)
+        # lead-lag for a faster tail rotor with a thrust drift): with the error still above the noise and a
+        # sizeable share of the nominal model's left unexplained, the search again without its first choice; that
+        # path is kept when it explains the validation windows better (paired test, and by at least min_gain for
+        # each term more). A right account can leave the error far above the noise (a loop that saturates, a
+        # beam that loops over: what no candidate models), but it leaves a small share of the nominal error.
         if progress:
-            print(f"  {[g.name for g in model.groups] + [c.key for c, _, _ in model.effects]} leave {left:.3g} times the noise: "
+            print(f"  {model.names} leave {left:.3g} times the noise and {100 * share:.2g} % of the nominal cost: "
                   f"the search again without {first}", flush=True)
         alt, tested_alt, _ = _search(win, every_candidate, est, val, noise, y_nom_val, params, exclude=frozenset({first}), **search)
         alt = _polish(alt, est)
@@ -713,7 +737,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             t["path"] = 2
         tested += tested_alt
         if progress:
-            print(f"  second path {[g.name for g in alt.groups] + [c.key for c, _, _ in alt.effects]}: "
+            print(f"  second path {alt.names}: "
                   f"{'kept' if better else 'not kept'} (validation cost {c_a.sum():.4g} against {c_m.sum():.4g})", flush=True)
         if better:
             model = alt
@@ -753,8 +777,7 @@ def _search(win: _Windows, every_candidate: list[Any], est: np.ndarray, val: np.
     for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
-        rms = [float(np.sqrt(np.mean((win.y_win[val][..., i] - y_cur[..., i]) ** 2))) for i in range(2)]
-        if all(r <= stop_factor * noise[o] for r, o in zip(rms, OUTPUTS)):
+        if all(r <= stop_factor * noise[o] for r, o in zip(_rms(win, y_cur, val), OUTPUTS)):
             break
         results = []
         base = model.effect_list
@@ -854,18 +877,22 @@ def _polish(model: _Model, est: np.ndarray) -> _Model:
     if not m.size:
         return m
     m.refit_parameters(est)
-    for i, (cand, _p, _e) in enumerate(m.effects):
-        others = [e for j, (_, _, e) in enumerate(m.effects) if j != i]
-        p, _ = _fit_candidate(m.window(), cand, others, est)
-        m.effects[i] = (cand, p, cand.build(p))
+    m.regrid_effects(est)
     m.refit_parameters(est, effects=True)
     return m
 
 
-def _left(model: _Model, win: _Windows, val: np.ndarray, noise: dict[str, float]) -> float:
-    """The model's validation RMS error over the data's noise, in the output where that is largest."""
+def _left(model: _Model, win: _Windows, val: np.ndarray, noise: dict[str, float], y_nom_val: np.ndarray) -> tuple[float, float]:
+    """What the model leaves on the validation windows: its RMS error over the data's noise in the output where
+    that is largest, and its cost as a share of the nominal model's."""
     y = model.y(val)
-    return max(float(np.sqrt(np.mean((win.y_win[val][..., i] - y[..., i]) ** 2))) / noise[o] for i, o in enumerate(OUTPUTS))
+    share = float(win.costs(y[None], val)[0].sum() / max(win.costs(y_nom_val[None], val)[0].sum(), 1e-300))
+    return max(r / noise[o] for r, o in zip(_rms(win, y, val), OUTPUTS)), share
+
+
+def _rms(win: _Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
+    """RMS error of the simulated ``y`` against the measurement over ``windows``, per output (rad)."""
+    return [float(np.sqrt(np.mean((win.y_win[windows][..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
 
 
 def _with(model: _Model, cand: Any, est: np.ndarray) -> tuple[_Model, _Fit | None]:
@@ -907,24 +934,16 @@ def _regrid(trial: _Model, fit: _Fit, est: np.ndarray) -> tuple[_Model, _Fit]:
     a delay taken for what the group explains (the main rotor's lag seen in the yaw through the cross reaction)
     moves with that group: its grid again at the fitted factors, and everything refitted from there when the
     delay moved (kept when the fit is better)."""
-    moved = []
-    for i, (c, q, _e) in enumerate(trial.effects):
-        if _GRID_ONLY & set(q):
-            others = [e for j, (_, _, e) in enumerate(trial.effects) if j != i]
-            p, _ = _fit_candidate(trial.window(), c, others, est)
-            if p != q:
-                moved.append((i, (c, {**q, **p})))
-    if not moved:
+    moved = trial.copy()
+    if not moved.regrid_effects(est, only=_GRID_ONLY):
         return trial, fit
-    slots = [(c, q) for c, q, _e in trial.effects]
-    for i, slot in moved:
-        slots[i] = slot
+    slots = [(c, q) for c, q, _e in moved.effects]
     refit = _lsq(trial.win0, [], est, trial.free, trial.x, slots=slots)
     if refit.cost >= fit.cost:
         return trial, fit
-    trial.logf = refit.log_factors()
-    trial.effects = [(c, q, c.build(q)) for (c, _q), q in zip(slots, refit.effect_values)]
-    return trial, refit
+    moved.logf = refit.log_factors()
+    moved.effects = [(c, q, c.build(q)) for (c, _q), q in zip(slots, refit.effect_values)]
+    return moved, refit
 
 
 def _with_effect(model: _Model, cand: Candidate, est: np.ndarray) -> _Model | None:
@@ -1064,10 +1083,7 @@ def _final_refit(model: _Model, every: np.ndarray, alpha: float) -> tuple[_Model
     cov = np.zeros((0, 0))
     while True:
         model.refit_parameters(every)
-        for i, (cand, _p, _e) in enumerate(model.effects):  # the grids first (whole-sample delays have no gradient)
-            others = [e for j, (_, _, e) in enumerate(model.effects) if j != i]
-            p, _ = _fit_candidate(model.window(), cand, others, every)
-            model.effects[i] = (cand, p, cand.build(p))
+        model.regrid_effects(every)  # the grids first (whole-sample delays have no gradient)
         fit = model.refit_parameters(every, effects=True)
         weak = [f"{c.effect}:{c.channel}" for c, p, _e in model.effects if not _beyond_limits(p)]
         if weak:  # refitted to within its detection limit: no effect after all
