@@ -934,16 +934,16 @@ def _regrid(trial: _Model, fit: _Fit, est: np.ndarray) -> tuple[_Model, _Fit]:
     a delay taken for what the group explains (the main rotor's lag seen in the yaw through the cross reaction)
     moves with that group: its grid again at the fitted factors, and everything refitted from there when the
     delay moved (kept when the fit is better)."""
-    moved = trial.copy()
-    if not moved.regrid_effects(est, only=_GRID_ONLY):
+    regridded = trial.copy()
+    if not regridded.regrid_effects(est, only=_GRID_ONLY):
         return trial, fit
-    slots = [(c, q) for c, q, _e in moved.effects]
+    slots = [(c, q) for c, q, _e in regridded.effects]
     refit = _lsq(trial.win0, [], est, trial.free, trial.x, slots=slots)
     if refit.cost >= fit.cost:
         return trial, fit
-    moved.logf = refit.log_factors()
-    moved.effects = [(c, q, c.build(q)) for (c, _q), q in zip(slots, refit.effect_values)]
-    return moved, refit
+    regridded.logf = refit.log_factors()
+    regridded.effects = [(c, q, c.build(q)) for (c, _q), q in zip(slots, refit.effect_values)]
+    return regridded, refit
 
 
 def _with_effect(model: _Model, cand: Candidate, est: np.ndarray) -> _Model | None:
