@@ -1227,8 +1227,9 @@ def _departures(win: _Windows, y_nom: np.ndarray, windows: np.ndarray, noise: di
     out = []
     for k, w in enumerate(windows):
         sel = win.idx[w]
+        rms_w = _rms(win, y_nom[k:k + 1], windows[k:k + 1])
         for i, name in enumerate(OUTPUTS):
-            rms = float(np.sqrt(np.mean((win.y_win[w, :, i] - y_nom[k, :, i]) ** 2)))
+            rms = rms_w[i]
             u = win.ds.u[sel]
             region = []
             if np.any(u[:, 0] < -0.05) or np.any(u[:, 1] < -0.05):
