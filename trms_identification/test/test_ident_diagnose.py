@@ -134,21 +134,35 @@ AERO = ["--input-limit", "24", "--input-scale", "0.104", "--window", "3", "--qui
 
 @pytest.mark.skipif(not REAL.is_dir(), reason="shared/data/real is not beside the repository")
 def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(tmp_path):
-    """One rig, one controller: calibrated on the nominal record, the added mass comes out as inertia (a
-    friction at the search's bound is flagged there, not an estimate), the added friction as friction; no
-    vocabulary effect on either."""
+    """One rig, one controller, calibrated on the nominal record. The added-mass record is the nominal one
+    until the mass is put on the hovering beam (the pitch leaves its set-point at 32.3 s, the main rotor's
+    holding voltage rises from 11.6 to 16.3 V): that first part names nothing against the calibrated model;
+    the whole record comes out as inertia (a friction at the search's bound is flagged there, not an
+    estimate), the added friction as friction; no vocabulary effect on either."""
     assert main([str(REAL / "aero_pid_nominal.csv"), *AERO, "--calibrate", "--out", str(tmp_path / "nominal")]) == 0
-    kinds = {}
-    for change in ("added_mass", "friction"):
-        out = tmp_path / change
-        assert main([str(REAL / f"aero_pid_{change}.csv"), *AERO, "--params", str(tmp_path / "nominal" / "calibrated.yaml"),
-                     "--out", str(out)]) == 0
-        rep = json.loads((out / "report.json").read_text())
-        assert rep["verdict"] == "explained" and all(f["effect"] == "parameter" for f in rep["findings"])
-        kinds[change] = {f["group"]: bool(f.get("at_bound")) for f in rep["findings"]}
+    calibrated = str(tmp_path / "nominal" / "calibrated.yaml")
+    reports = {}
+    for run, part in (("added_mass", []), ("friction", []), ("before", ["--to", "32"])):
+        record = "friction" if run == "friction" else "added_mass"
+        assert main([str(REAL / f"aero_pid_{record}.csv"), *AERO, "--params", calibrated, *part, "--out", str(tmp_path / run)]) == 0
+        reports[run] = json.loads((tmp_path / run / "report.json").read_text())
+    kinds = {run: {f["group"]: bool(f.get("at_bound")) for f in rep["findings"]} for run, rep in reports.items()}
+    for run in ("added_mass", "friction"):
+        assert reports[run]["verdict"] == "explained" and all(f["effect"] == "parameter" for f in reports[run]["findings"])
     assert {"pitch_inertia"} <= set(kinds["added_mass"])
     assert all(g in ("pitch_inertia", "yaw_inertia", "gravity") or at_bound for g, at_bound in kinds["added_mass"].items())
+    assert not reports["before"]["findings"]
     assert set(kinds["friction"]) <= {"pitch_friction", "yaw_friction"} and kinds["friction"]
+
+
+def test_the_command_refuses_a_time_range_without_samples(tmp_path, capsys):
+    csv = write_csv(make_case(1, "open_loop", 30).data, tmp_path / "run.csv")
+    assert main([str(csv), "--from", "20", "--to", "10"]) == 2
+    assert "--to 10 s is not after --from 20 s" in capsys.readouterr().err
+    assert main([str(csv), "--from", "40", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "run.csv: no samples between --from and --to" in err and "from 0 s to 29.99 s" in err
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("num, den", [((0.9,), (1.0, 0.8)), ((0.55,), (1.0, 1 / 1.1 + 0.5, 0.5 / 1.1)), ((2.0,), (1.0, 30.0, 200.0)),

@@ -177,16 +177,25 @@ def main(argv: list[str] | None = None) -> int:
                     "record (an open-loop record)")
     ap.add_argument("--window", type=float, default=5.0, help="simulation window, s (default 5)")
     ap.add_argument("--from", dest="t_from", type=float, default=None, help="use the record from this time on, s")
+    ap.add_argument("--to", dest="t_to", type=float, default=None, help="use the record up to this time, s (with --from: the "
+                    "part of a record in which the rig was not changed)")
     ap.add_argument("--no-parameters", action="store_true", help="test only the vocabulary's effects, not wrong parameter groups")
     ap.add_argument("--whole", action="store_true", help="also simulate the whole record at once (open-loop records) and report "
                     "its RMS error for the given, calibrated and extended models")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
+    if args.t_from is not None and args.t_to is not None and args.t_to <= args.t_from:
+        print(f"trms-diagnose: --to {args.t_to:g} s is not after --from {args.t_from:g} s", file=sys.stderr)
+        return 2
     try:
         base = load_config(args.params)
         ds = load(args.data, dt=0.01)
-        if args.t_from is not None:
-            keep = ds.t >= args.t_from
+        if args.t_from is not None or args.t_to is not None:
+            keep = (ds.t >= (-np.inf if args.t_from is None else args.t_from)) & (ds.t <= (np.inf if args.t_to is None else args.t_to))
+            if np.count_nonzero(keep) < 2:
+                print(f"trms-diagnose: {args.data}: no samples between --from and --to (the record runs from "
+                      f"{ds.t[0]:g} s to {ds.t[-1]:g} s)", file=sys.stderr)
+                return 2
             ds = Dataset(ds.t[keep], ds.u[keep], ds.y[keep], {k: v[keep] for k, v in ds.extras.items()}, ds.dt, ds.report)
         ds = check_inputs(ds, args.input_scale, args.input_limit)
     except (DatasetError, ParameterFileError) as exc:
