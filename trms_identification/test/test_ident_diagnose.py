@@ -10,7 +10,7 @@ import pytest
 from hidden_effects import make_case
 
 from trms_identification.datasets import from_columns, write_csv
-from trms_identification.diagnose import calibrate, diagnose, pure_simulation_rms
+from trms_identification.diagnose import Finding, _admission, calibrate, diagnose, pure_simulation_rms
 from trms_identification.diagnose_report import main
 from trms_sim import simulate
 from trms_sim.effects import build_effects
@@ -163,6 +163,26 @@ def test_the_command_refuses_a_time_range_without_samples(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "run.csv: no samples between --from and --to" in err and "from 0 s to 29.99 s" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_finding_accepted_over_two_folds_says_so_in_its_evidence():
+    """The p of a finding's evidence is taken over its validation windows after the final refit; with three
+    of them it cannot go below 0.125, so a finding that the two-fold test accepted says which test did."""
+    def finding(effect, channel, p, group=""):
+        return Finding(effect, channel, {}, {"pitch": 50.0}, "lower error in 3 of 3 validation windows (p = 0.1)", p, group=group)
+    dz, grav, ok, other = (finding("dead_zone", "main", 0.125), finding("parameter", "pitch", 0.125, "gravity+pitch_inertia"),
+                           finding("backlash", "tail", 0.001), finding("input_delay", "main", 0.125))
+    tested = [{"effect": "dead_zone", "channel": "main", "p_value": 0.125, "folds": 1},
+              {"effect": "dead_zone", "channel": "main", "p_value": 0.0156, "folds": 2},
+              {"effect": "parameter", "channel": "pitch", "group": "pitch_inertia", "p_value": 0.0078, "folds": 2},
+              {"effect": "backlash", "channel": "tail", "p_value": 0.001, "folds": 1},
+              {"effect": "input_delay", "channel": "main", "p_value": 0.0156, "folds": 2, "path": 2},  # a path not kept
+              {"effect": "input_delay", "channel": "main", "p_value": 0.3, "folds": 2}]
+    _admission([dz, grav, ok, other], tested, path=1, alpha=0.05)
+    assert dz.evidence.endswith("accepted by the test over both folds (fitted on either half of the windows, judged on the other: "
+                                "p = 0.016)")
+    assert "both folds" in grav.evidence and "p = 0.0078" in grav.evidence
+    assert "both folds" not in ok.evidence and "both folds" not in other.evidence
 
 
 @pytest.mark.parametrize("num, den", [((0.9,), (1.0, 0.8)), ((0.55,), (1.0, 1 / 1.1 + 0.5, 0.5 / 1.1)), ((2.0,), (1.0, 30.0, 200.0)),

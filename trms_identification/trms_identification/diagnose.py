@@ -717,6 +717,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     model, tested, first = _search(win, every_candidate, est, val, noise, y_nom_val, params, **search)
     polished = _polish(model, est)  # judged with everything refitted together; the final refit starts from the selection's values
     left, share = _left(polished, win, val, noise, y_nom_val) if first is not None else (0.0, 0.0)
+    path = 1  # the search path whose model is kept
     if left > SECOND_PATH_NOISE * stop_factor and share > SECOND_PATH_SHARE:
         # greedy selection can take a first step that an account of two terms beats by far (a cross reaction's
         # lead-lag for a faster tail rotor with a thrust drift): with the error still above the noise and a
@@ -740,13 +741,14 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             print(f"  second path {alt.names}: "
                   f"{'kept' if better else 'not kept'} (validation cost {c_a.sum():.4g} against {c_m.sum():.4g})", flush=True)
         if better:
-            model = alt
+            model, path = alt, 2
     model, cov, dropped = _final_refit(model, np.arange(w), alpha)
     effects = model.effect_list
     y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
     fit_extended = _fits(win, y_ext_val, val)
     findings = [*_effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
                 *_group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
+    _admission(findings, tested, path, alpha)
     findings.sort(key=lambda f: -max(f.gain.values()))
     if findings:
         verdict = "explained"
@@ -759,6 +761,21 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     return Diagnosis(verdict, findings, {k: round(v, 2) for k, v in fit_nominal.items()},
                      {k: round(v, 2) for k, v in fit_extended.items()}, scheme, split, tested, "",
                      noise, rms_nom, departures, time.monotonic() - started, effects, series, model.params(), dropped)
+
+
+def _admission(findings: list[Finding], tested: list[dict[str, Any]], path: int, alpha: float) -> None:
+    """Say in a finding's evidence when it was accepted by the test over both folds: its validation windows
+    alone (a short record: three windows cannot go below p = 0.125) do not pass, which the p of the evidence,
+    taken after the final refit, would leave unexplained."""
+    for f in findings:
+        if f.p_value < alpha:
+            continue
+        keys = {f"parameter:{g}" for g in f.group.split("+")} if f.effect == "parameter" else {f"{f.effect}:{f.channel}"}
+        p = [t["p_value"] for t in tested if t.get("path", 1) == path and t["folds"] == 2 and t["p_value"] < alpha
+             and (f"parameter:{t['group']}" if t["effect"] == "parameter" else f"{t['effect']}:{t['channel']}") in keys]
+        if p:
+            f.evidence += (f"; accepted by the test over both folds (fitted on either half of the windows, judged on "
+                           f"the other: p = {min(p):.2g})")
 
 
 def _search(win: _Windows, every_candidate: list[Any], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
