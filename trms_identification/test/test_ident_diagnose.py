@@ -185,6 +185,19 @@ def test_a_finding_accepted_over_two_folds_says_so_in_its_evidence():
     assert "both folds" not in ok.evidence and "both folds" not in other.evidence
 
 
+def test_a_term_accepted_over_two_folds_is_not_eliminated_by_one():
+    """30 s in windows of 3 s: three validation windows, whose test alone cannot go below p = 0.125. Both
+    wrong inertias are accepted over two folds, and both stay: backward elimination judged them by the
+    validation windows alone before, and took the yaw inertia out."""
+    case = make_case(103, "open_loop", 30.0, n_effects=0, n_groups=2)  # pitch inertia x 0.71, yaw inertia x 1.15
+    d = diagnose(case.data, window_s=3.0)
+    named = {f.group: f for f in d.findings}
+    assert set(named) == {"pitch_inertia", "yaw_inertia"} and "3) validate" in d.split
+    for group, name, nominal in (("pitch_inertia", "I1", 0.068), ("yaw_inertia", "I2", 0.02)):
+        assert named[group].parameters[name]["value"] == pytest.approx(nominal * case.factors[name], rel=0.05)
+        assert "both folds" in named[group].evidence
+
+
 @pytest.mark.parametrize("num, den", [((0.9,), (1.0, 0.8)), ((0.55,), (1.0, 1 / 1.1 + 0.5, 0.5 / 1.1)), ((2.0,), (1.0, 30.0, 200.0)),
                                       ((1.0,), (1.0, 2.0, 1.0)), ((1.0, 2.0), (1.0, 3.0, 2.0))])
 def test_the_rotor_models_closed_form_zoh_matches_scipy(num, den):

@@ -1074,15 +1074,23 @@ def _replacement(model: _Model, cost_w: np.ndarray, trial: _Model, c_w: np.ndarr
 
 def _eliminate(model: _Model, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> _Model:
     """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
-    well is taken out; the weakest first, until every one left is needed."""
+    well is taken out; the weakest first, until every one left is needed. With too few validation windows
+    for their test to pass whatever the data (four or fewer: p >= 0.0625), a term is needed when it passes
+    over both folds, the test it was accepted by (else every term but one would go)."""
+    too_few = 0.5 ** val.size >= alpha
     while model.size > 1:
         cost = model.window().costs(model.y(val)[None], val)[0]
         worst = None
+        on_val = None  # everything fitted on the validation windows, for a second fold
         for item in [*model.groups, *(c for c, _, _ in model.effects)]:
             m = _without(model, item, est)
             d = m.window().costs(m.y(val)[None], val)[0] - cost
             rel = float(d.sum() / max(cost.sum(), 1e-12))
             _, p_val = _paired_test(d)
+            if too_few and not p_val < alpha and rel >= min_gain:
+                on_val = on_val or _polish(model, val)
+                d_est = m.window().costs(m.y(est)[None], est)[0] - on_val.window().costs(on_val.y(est)[None], est)[0]
+                p_val = _paired_test(np.r_[d, d_est])[1]
             if not (p_val < alpha and rel >= min_gain) and (worst is None or rel < worst[0]):
                 worst = (rel, m)
         if worst is None:
