@@ -1088,7 +1088,8 @@ def _eliminate(model: _Model, est: np.ndarray, val: np.ndarray, alpha: float, mi
             rel = float(d.sum() / max(cost.sum(), 1e-12))
             _, p_val = _paired_test(d)
             if too_few and not p_val < alpha and rel >= min_gain:
-                on_val = on_val or _polish(model, val)
+                if on_val is None:
+                    on_val = _polish(model, val)
                 d_est = m.window().costs(m.y(est)[None], est)[0] - on_val.window().costs(on_val.y(est)[None], est)[0]
                 p_val = _paired_test(np.r_[d, d_est])[1]
             if not (p_val < alpha and rel >= min_gain) and (worst is None or rel < worst[0]):
