@@ -193,19 +193,20 @@ def _law_one(b, e, d_in, ff, sc, ipre, der, gains, integ, sp, sd, mem):  # pragm
     return u
 
 
-def _make_nonlinear(stage):
+def _sane(x):  # pragma: no cover - compiled; every state finite and below 1e6 (a diverging loop stops there)
+    for v in (x[0], x[1], x[2], x[3], x[4], x[5], x[6]):
+        if not math.isfinite(v) or abs(v) > 1e6:
+            return False
+    return True
+
+
+def _make_nonlinear(step, store, sane):
+    """The closed loops' kernel around one compiled RK4 ``step`` of the plant (:func:`trms_sim.fastpath._rk4_step`)."""
     def kernel(x0, C, E, dt, substeps, rp, ry, ffp, lp, ly, dom_p, dom_y, states, volts):  # pragma: no cover - compiled
         scp, ipp, dep, gap, inp = lp
         scy, ipy, dey, gay, iny = ly
         nb, n = volts.shape[0], volts.shape[1]
         h = dt / substeps
-        hh = 0.5 * h
-        h6 = h / 6.0
-        x = np.empty(7)
-        y = np.empty(7)
-        k1 = np.empty(7)
-        k2 = np.empty(7)
-        k3 = np.empty(7)
         for b in range(nb):
             spp = np.zeros((1, ipp.shape[1], 2))
             sdp = np.zeros((1, dep.shape[1], 2))
@@ -213,13 +214,11 @@ def _make_nonlinear(stage):
             spy = np.zeros((1, ipy.shape[1], 2))
             sdy = np.zeros((1, dey.shape[1], 2))
             my = np.zeros((1, 6))
-            for i in range(7):
-                x[i] = x0[i]
+            x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6])
             u1_prev = 0.0
             bad = False
             for k in range(n):
-                for i in range(7):
-                    states[b, k, i] = x[i]
+                store(states, b, k, x)
                 if bad:
                     volts[b, k, 0] = np.nan
                     volts[b, k, 1] = np.nan
@@ -232,25 +231,9 @@ def _make_nonlinear(stage):
                 volts[b, k, 1] = u2
                 u1_prev = u1
                 for s in range(substeps):
-                    ts = k * dt + s * h
-                    d = stage(x, ts, C, E, u1, u2)
-                    for i in range(7):
-                        k1[i] = d[i]
-                        y[i] = x[i] + hh * d[i]
-                    d = stage(y, ts + hh, C, E, u1, u2)
-                    for i in range(7):
-                        k2[i] = d[i]
-                        y[i] = x[i] + hh * d[i]
-                    d = stage(y, ts + hh, C, E, u1, u2)
-                    for i in range(7):
-                        k3[i] = d[i]
-                        y[i] = x[i] + h * d[i]
-                    d = stage(y, ts + h, C, E, u1, u2)
-                    for i in range(7):
-                        x[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + d[i])
-                for i in range(7):
-                    if not math.isfinite(x[i]) or abs(x[i]) > 1e6:
-                        bad = True
+                    x = step(x, k * dt + s * h, h, C, E, u1, u2)
+                if not sane(x):
+                    bad = True
         return states
 
     return kernel
@@ -309,7 +292,8 @@ def _nonlinear_kernel(with_effects: bool):
             @numba.njit(cache=True)
             def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled
                 return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-        kern = _make_nonlinear(stage)
+        kern = _make_nonlinear(fastpath._rk4_step(stage, f"step_{key}"), numba.njit(cache=True)(fastpath._store),
+                               numba.njit(cache=True)(_sane))
         kern.__name__ = kern.__qualname__ = key
         _compiled[key] = numba.njit(cache=True)(kern)
     else:  # pragma: no cover
