@@ -126,7 +126,7 @@ def _rk4_step(stage, name: str):
 def _rk4_kernel(stage, name: str):
     """The RK4 loop over a batch around one ``stage``, compiled for that stage: a kernel each without a
     run-time branch (``name`` keeps their cached machine code apart). With the state as a tuple (before:
-    arrays) it runs 1.5 times as fast, with the same arithmetic in the same order."""
+    arrays) it runs about 1.35 times as fast, with the same arithmetic in the same order."""
     step = _rk4_step(stage, f"step_{name}")
     store = numba.njit(cache=True)(_store)
 
