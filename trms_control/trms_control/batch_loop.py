@@ -292,7 +292,7 @@ def _nonlinear_kernel(with_effects: bool):
             @numba.njit(cache=True)
             def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled
                 return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-        kern = _make_nonlinear(fastpath._rk4_step(stage, f"step_{key}"), numba.njit(cache=True)(fastpath._store),
+        kern = _make_nonlinear(fastpath._rk4_step(stage, f"step_{key}"), fastpath._compiled_helpers()[2],
                                numba.njit(cache=True)(_sane))
         kern.__name__ = kern.__qualname__ = key
         _compiled[key] = numba.njit(cache=True)(kern)

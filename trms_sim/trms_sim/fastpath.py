@@ -105,11 +105,23 @@ def _store(out, b, k, x):  # pragma: no cover - compiled; one sample's state int
     out[b, k, 6] = x[6]
 
 
+_helpers = None
+
+
+def _compiled_helpers():
+    """``_axpy``, ``_rk4_sum`` and ``_store`` compiled once (for every kernel here and in
+    :mod:`trms_control.batch_loop`)."""
+    global _helpers
+    if _helpers is None:
+        _helpers = tuple(numba.njit(cache=True)(f) for f in (_axpy, _rk4_sum, _store))
+    return _helpers
+
+
 def _rk4_step(stage, name: str):
     """One RK4 step of ``stage`` (the equations at a state tuple and time), compiled: ``step(x, t, h, c, e,
     u1, u2)`` gives the state after h (s). Written once for the open-loop kernels here and the closed loops
     of :mod:`trms_control.batch_loop`; the state is a tuple of 7 floats, which stays in registers."""
-    axpy, rk4_sum = (numba.njit(cache=True)(f) for f in (_axpy, _rk4_sum))
+    axpy, rk4_sum, _ = _compiled_helpers()
 
     def step(x, t, h, c, e, u1, u2):  # pragma: no cover - compiled
         hh = 0.5 * h
@@ -128,7 +140,7 @@ def _rk4_kernel(stage, name: str):
     run-time branch (``name`` keeps their cached machine code apart). With the state as a tuple (before:
     arrays) it runs about 1.35 times as fast, with the same arithmetic in the same order."""
     step = _rk4_step(stage, f"step_{name}")
-    store = numba.njit(cache=True)(_store)
+    store = _compiled_helpers()[2]
 
     def kernel(X0, U, C, E, dt, t0, substeps, out):  # pragma: no cover - compiled
         nb, n = U.shape[0], U.shape[1]
