@@ -211,3 +211,63 @@ def test_the_rotor_models_closed_form_zoh_matches_scipy(num, den):
     n_ref, d_ref, _ = signal.cont2discrete((list(num), list(den)), 0.01, method="zoh")
     np.testing.assert_allclose(np.squeeze(n), np.squeeze(n_ref), rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(d, d_ref, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("low_v", [1.0, 0.0])
+def test_a_dead_zone_the_voltage_never_enters_is_named_as_the_offset_it_shows(low_v):
+    """Main voltage held in [low_v, 1.8] V over a 0.4 V dead zone: from 1.0 V up the data never enters it, so
+    the finding says it shows only a voltage offset (a weaker thrust curve there, or a heavier beam at one
+    hover, looks the same); from 0 V up it does, and the finding says nothing of the kind."""
+    rng = np.random.default_rng(7)
+    n, hold = 9000, 200
+    u = np.column_stack([np.repeat(rng.uniform(low_v, 1.8, n // hold), hold), np.repeat(rng.uniform(-0.6, 0.6, n // hold), hold)])
+    r = simulate(u, 0.01, effects=build_effects({"dead_zone": {"channel": "main", "threshold_v": 0.4}}))
+    cols = {"t": 0.01 * np.arange(n), "u_main": u[:, 0], "u_tail": u[:, 1], "pitch": r.pitch[:n] + rng.normal(0, 0.002, n),
+            "yaw": r.yaw[:n] + rng.normal(0, 0.002, n)}
+    d = diagnose(from_columns("dead zone", cols))
+    [f] = [f for f in d.findings if f.effect == "dead_zone"]
+    assert f.channel == "main" and f.parameters["threshold_v"]["value"] == pytest.approx(0.4, rel=0.05)
+    assert ("shows only a voltage offset of 0.4" in f.evidence) == (low_v > 0.4)
+
+
+def test_a_batch_row_is_the_simulation_alone_bit_for_bit():
+    """The least-squares Jacobian takes its base point from the function's last evaluation instead of
+    simulating it again in the batch: that is only the same fit if a row of a batch is computed exactly as
+    the same parameters alone (parameter factors and an effect's parameter varied across the batch)."""
+    from trms_identification.diagnose import _overrides, _residuals, _Windows
+    from trms_sim.effects import DeadZone
+    from trms_sim.params import default_params
+
+    case = make_case(4, "open_loop", 60.0)
+    win = _Windows(case.data, default_params(), 5.0, False, False)
+    windows = np.arange(len(win.starts))
+    free = [("Mg",), ("a1", "b1"), ("T11",)]
+    X = np.array([[0.1, -0.05, 0.2], [0.1001, -0.05, 0.2], [0.1, -0.0499, 0.2], [0.1, -0.05, 0.2001]])
+    threshold = np.array([0.2, 0.2, 0.2, 0.2001])
+    base = default_params().as_dict()
+    batch = _residuals(win, [DeadZone("main", threshold)], windows, _overrides(base, free, X), 4)
+    for i in range(4):
+        alone = _residuals(win, [DeadZone("main", threshold[i:i + 1])], windows, _overrides(base, free, X[i:i + 1]), 1)[0]
+        assert np.array_equal(alone, batch[i])
+
+
+def test_the_windows_signed_rank_test_gives_scipys_p_values():
+    """Thirteen windows or fewer with a tie or a zero: the p-value is counted over every sign assignment in
+    one array (scipy.stats.wilcoxon runs its permutation test there, one call per assignment); it must be
+    SciPy's number exactly, else the selection would change."""
+    from scipy import stats
+
+    from trms_identification.diagnose import _paired_test
+
+    rng = np.random.default_rng(11)
+    counted = 0
+    for k in range(60):
+        n = int(rng.integers(2, 11)) if k % 10 else 13
+        d = [rng.integers(-3, 4, n).astype(float), rng.normal(size=n) * np.where(rng.random(n) < 0.3, 0.0, 1.0),
+             np.round(rng.normal(size=n) * 3) / 7][k % 3]
+        if not np.any(d != 0):
+            continue
+        ref = stats.wilcoxon(d, alternative="greater", zero_method="wilcox")
+        assert _paired_test(d) == (float(ref.statistic), float(ref.pvalue)), d
+        counted += bool(np.any(d == 0) or np.unique(np.abs(d[d != 0])).size < np.count_nonzero(d))
+    assert counted >= 40  # most draws take the counted path (ties or zeros), the rest SciPy's own

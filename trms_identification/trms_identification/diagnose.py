@@ -108,6 +108,8 @@ NOISE_FLOOR_RAD = 1e-4
 DETECTION_LIMITS = {"threshold_v": (0.0, 0.05), "backward_gain": (1.0, 0.1), "width_v": (0.0, 0.05), "delay_s": (0.0, 0.03),
                     "stiffness_nm_per_rad": (0.0, 0.005), "limit_rad": (None, None), "drift_per_min": (0.0, 0.02),
                     "offset_rad": (0.0, 0.01), "gain": (1.0, 0.1), "rest_rad": (None, None)}
+#: Share of the samples inside a dead zone below which its finding says the data shows only its voltage offset.
+DEAD_ZONE_MIN_INSIDE = 0.01
 DELAY_GRID_S = np.array([0.02, 0.04, 0.06, 0.08, 0.1, 0.13, 0.16, 0.2, 0.25, 0.3, 0.4, 0.5])
 UNITS = {"threshold_v": "V", "backward_gain": "-", "width_v": "V", "delay_s": "s", "stiffness_nm_per_rad": "N m/rad",
          "rest_rad": "rad", "limit_rad": "rad", "drift_per_min": "1/min", "offset_rad": "rad", "gain": "-"}
@@ -538,14 +540,22 @@ def _lsq(win: _Windows, effects: list[Effect], windows: np.ndarray, free: list[t
             j += len(ns)
         return (_overrides(base, free, X[:, :k]) if k else None), fx
 
+    last: list[tuple[np.ndarray, np.ndarray]] = []  # the residuals of fun's last point: the Jacobian's base
+
     def fun(x: np.ndarray) -> np.ndarray:
         over, fx = model(x[None])
-        return _residuals(win, fx, windows, over, 1)[0]
+        r = _residuals(win, fx, windows, over, 1)[0]
+        last[:] = [(x.copy(), r)]
+        return r
 
     def jac(x: np.ndarray) -> np.ndarray:
-        X = np.vstack([x[None], x[None] + np.diag(h)])
+        # least_squares asks for the Jacobian where it has just evaluated fun: that point is not simulated again
+        known = last and np.array_equal(last[0][0], x)
+        X = x[None] + np.diag(h) if known else np.vstack([x[None], x[None] + np.diag(h)])
         over, fx = model(X)
         r = _residuals(win, fx, windows, over, X.shape[0])
+        if known:  # a row of a batch is the same arithmetic as a simulation alone (bit for bit: tested)
+            r = np.vstack([last[0][1][None], r])
         return ((r[1:] - r[0]) / h[:, None]).T
 
     res = optimize.least_squares(fun, start, jac=jac, bounds=(lo, hi), method="trf", max_nfev=max_nfev, xtol=1e-6, ftol=1e-8,
@@ -1158,10 +1168,14 @@ def _effect_findings(model: _Model, val: np.ndarray, y_ext: np.ndarray, fit_ext:
         gain, p_val, better_in = _gain(y_wo, win, val, y_ext, fit_ext)
         better = max(gain, key=gain.get)
         pars = {k: {"value": round(v, 6), "unit": UNITS.get(k, "")} for k, v in p.items()}
-        out.append(Finding(cand.effect, cand.channel, pars, gain,
-                           f"{cand.effect} on {cand.channel} ({', '.join(f'{k} = {v:.4g}' for k, v in p.items())}) raises the "
-                           f"validation fit of {better} by {gain[better]:.1f} points; lower error in "
-                           f"{better_in} of {val.size} validation windows (p = {p_val:.1g})", p_val))
+        text = (f"{cand.effect} on {cand.channel} ({', '.join(f'{k} = {v:.4g}' for k, v in p.items())}) raises the "
+                f"validation fit of {better} by {gain[better]:.1f} points; lower error in "
+                f"{better_in} of {val.size} validation windows (p = {p_val:.1g})")
+        if cand.effect == "dead_zone" and (inside := _inside_share(win, cand.channel, p["threshold_v"])) < DEAD_ZONE_MIN_INSIDE:
+            text += (f"; the {cand.channel} voltage is inside the dead zone in {100 * inside:.2g} % of the samples: the data "
+                     f"shows only a voltage offset of {p['threshold_v']:.3g} V (less thrust at the voltages it has), not a threshold; "
+                     "a thrust curve that differs at these voltages, or at a single hover a heavier beam, can look the same")
+        out.append(Finding(cand.effect, cand.channel, pars, gain, text, p_val))
     return out
 
 
@@ -1227,6 +1241,12 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
     return out
 
 
+def _inside_share(win: _Windows, channel: str, threshold_v: float) -> float:
+    """Share of the windows' samples with the rotor's |u| below ``threshold_v`` (V): where a dead zone shows as a
+    dead zone; above it throughout, a dead zone acts as a voltage offset."""
+    return float(np.mean(np.abs(win.u[win.idx][..., ("main", "tail").index(channel)]) < threshold_v))
+
+
 def _beyond_limits(p: dict[str, float]) -> bool:
     """The fitted parameters depart from "no effect" by at least the detection limit."""
     for name, v in p.items():
@@ -1244,8 +1264,26 @@ def _paired_test(d: np.ndarray) -> tuple[float, float]:
     """
     if not np.any(d != 0):
         return 0.0, 1.0
+    d = np.asarray(d, dtype=float)
+    nz = d[d != 0]
+    if d.size <= 13 and (nz.size < d.size or np.unique(np.abs(nz)).size < nz.size):
+        return _signed_rank_exact(nz)
     res = stats.wilcoxon(d, alternative="greater", zero_method="wilcox")
     return float(res.statistic), float(res.pvalue)
+
+
+def _signed_rank_exact(nz: np.ndarray) -> tuple[float, float]:
+    """The one-sided signed-rank test of the nonzero differences ``nz`` (13 or fewer) with ties: the rank sum
+    of the positive ones against all 2^m sign assignments. It is what :func:`scipy.stats.wilcoxon` computes
+    there by its permutation test, counted over one array instead of one call per assignment (that took a
+    fifth of a diagnosis); the p-values are the same numbers (counts over a power of two; checked against
+    SciPy in a test). The ranks are whole or half numbers, so their sums are exact."""
+    ranks = stats.rankdata(np.abs(nz), method="average")
+    observed = float(np.sum(ranks[nz > 0]))
+    m = nz.size
+    signs = (np.arange(2 ** m)[:, None] >> np.arange(m)[None, :]) & 1  # every assignment of signs, as bits
+    null = signs @ ranks
+    return observed, float(np.count_nonzero(null >= observed)) / 2 ** m
 
 
 def _departures(win: _Windows, y_nom: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[dict[str, Any]]:
