@@ -13,7 +13,7 @@ WORKERS="${PYTEST_WORKERS:-2}"
 mkdir -p .test-logs
 LOG=.test-logs/cpu.log
 
-nice -n 19 "$PY" -m pytest -n "$WORKERS" --dist loadfile -p no:cacheprovider --durations=12 -m "not ros and not wallclock" "$@" >"$LOG" 2>&1 &
+nice -n 19 "$PY" -m pytest -n "$WORKERS" --dist worksteal -p no:cacheprovider --durations=12 -m "not ros and not wallclock" "$@" >"$LOG" 2>&1 &
 CPU=$!
 trap 'kill -- "$CPU" 2>/dev/null; exit 130' INT TERM
 echo "[make test] CPU-bound suites running beside at nice 19 (pid $CPU, output in $LOG, printed at the end)"
