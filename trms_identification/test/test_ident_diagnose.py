@@ -249,6 +249,11 @@ def test_a_batch_row_is_the_simulation_alone_bit_for_bit():
     for i in range(4):
         alone = _residuals(win, [DeadZone("main", threshold[i:i + 1])], windows, _overrides(base, free, X[i:i + 1]), 1)[0]
         assert np.array_equal(alone, batch[i])
+    # and a fit with nothing continuous to fit (an input delay's whole samples are its grid's): the base point alone
+    from trms_identification.diagnose import _lsq, candidates
+    delay = next(c for c in candidates(case.data) if c.key == "input_delay:both")
+    fit = _lsq(win, [], windows, [], slots=[(delay, {"delay_s": 0.1})])
+    assert fit.x.size == 0 and fit.effect_values == [{"delay_s": 0.1}] and fit.cost > 0
 
 
 def test_the_windows_signed_rank_test_gives_scipys_p_values():

@@ -550,7 +550,7 @@ def _lsq(win: _Windows, effects: list[Effect], windows: np.ndarray, free: list[t
 
     def jac(x: np.ndarray) -> np.ndarray:
         # least_squares asks for the Jacobian where it has just evaluated fun: that point is not simulated again
-        known = last and np.array_equal(last[0][0], x)
+        known = x.size > 0 and bool(last) and np.array_equal(last[0][0], x)  # (no variables: the base point alone)
         X = x[None] + np.diag(h) if known else np.vstack([x[None], x[None] + np.diag(h)])
         over, fx = model(X)
         r = _residuals(win, fx, windows, over, X.shape[0])
