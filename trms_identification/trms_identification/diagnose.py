@@ -1171,7 +1171,7 @@ def _effect_findings(model: _Model, val: np.ndarray, y_ext: np.ndarray, fit_ext:
         text = (f"{cand.effect} on {cand.channel} ({', '.join(f'{k} = {v:.4g}' for k, v in p.items())}) raises the "
                 f"validation fit of {better} by {gain[better]:.1f} points; lower error in "
                 f"{better_in} of {val.size} validation windows (p = {p_val:.1g})")
-        if cand.effect == "dead_zone" and (inside := _inside_share(win, cand.channel, p["threshold_v"])) < DEAD_ZONE_MIN_INSIDE:
+        if isinstance(eff, DeadZone) and (inside := _inside_share(win, eff.i, p["threshold_v"])) < DEAD_ZONE_MIN_INSIDE:
             text += (f"; the {cand.channel} voltage is inside the dead zone in {100 * inside:.2g} % of the samples: the data "
                      f"shows only a voltage offset of {p['threshold_v']:.3g} V (less thrust at the voltages it has), not a threshold; "
                      "a thrust curve that differs at these voltages, or at a single hover a heavier beam, can look the same")
@@ -1241,10 +1241,11 @@ def _group_findings(model: _Model, cov: np.ndarray, val: np.ndarray, y_ext: np.n
     return out
 
 
-def _inside_share(win: _Windows, channel: str, threshold_v: float) -> float:
-    """Share of the windows' samples with the rotor's |u| below ``threshold_v`` (V): where a dead zone shows as a
-    dead zone; above it throughout, a dead zone acts as a voltage offset."""
-    return float(np.mean(np.abs(win.u[win.idx][..., ("main", "tail").index(channel)]) < threshold_v))
+def _inside_share(win: _Windows, rotor: int, threshold_v: float) -> float:
+    """Share of the windows' samples with the voltage of rotor column ``rotor`` (a dead zone's ``i``) below
+    ``threshold_v`` (V) in size: where a dead zone shows as a dead zone; above it throughout, it acts as a
+    voltage offset."""
+    return float(np.mean(np.abs(win.u[win.idx][..., rotor]) < threshold_v))
 
 
 def _beyond_limits(p: dict[str, float]) -> bool:
