@@ -10,7 +10,17 @@ import pytest
 from hidden_effects import make_case
 
 from trms_identification.datasets import from_columns, write_csv
-from trms_identification.diagnose import Finding, _admission, calibrate, diagnose, pure_simulation_rms
+from trms_identification.diagnose import (
+    RESIDUAL_CAP,
+    Finding,
+    _admission,
+    _residuals,
+    _Windows,
+    calibrate,
+    change_point,
+    diagnose,
+    pure_simulation_rms,
+)
 from trms_identification.diagnose_report import main
 from trms_sim import simulate
 from trms_sim.effects import build_effects
@@ -136,7 +146,8 @@ AERO = ["--input-limit", "24", "--input-scale", "0.104", "--window", "3", "--qui
 def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(tmp_path):
     """One rig, one controller, calibrated on the nominal record. The added-mass record is the nominal one
     until the mass is put on the hovering beam (the pitch leaves its set-point at 32.3 s, the main rotor's
-    holding voltage rises from 11.6 to 16.3 V): that first part names nothing against the calibrated model;
+    holding voltage rises from 11.6 to 16.3 V; the report says where the error changes): that first part names
+    nothing against the calibrated model;
     the whole record comes out as inertia (a friction at the search's bound is flagged there, not an
     estimate), the added friction as friction; no vocabulary effect on either."""
     assert main([str(REAL / "aero_pid_nominal.csv"), *AERO, "--calibrate", "--out", str(tmp_path / "nominal")]) == 0
@@ -152,6 +163,8 @@ def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(
     assert {"pitch_inertia"} <= set(kinds["added_mass"])
     assert all(g in ("pitch_inertia", "yaw_inertia", "gravity") or at_bound for g, at_bound in kinds["added_mass"].items())
     assert not reports["before"]["findings"]
+    assert 30.0 <= reports["added_mass"]["change_point"]["at_s"] <= 36.0  # said in the report: the mass went on at 32.3 s
+    assert reports["friction"]["change_point"] is None and reports["before"]["change_point"] is None
     assert set(kinds["friction"]) <= {"pitch_friction", "yaw_friction"} and kinds["friction"]
 
 
@@ -228,6 +241,72 @@ def test_a_dead_zone_the_voltage_never_enters_is_named_as_the_offset_it_shows(lo
     [f] = [f for f in d.findings if f.effect == "dead_zone"]
     assert f.channel == "main" and f.parameters["threshold_v"]["value"] == pytest.approx(0.4, rel=0.05)
     assert ("shows only a voltage offset of 0.4" in f.evidence) == (low_v > 0.4)
+
+
+def test_a_change_within_the_record_is_where_every_window_after_costs_more_than_every_one_before():
+    """The rule on window costs: a jump with six windows or more on each side is a change (up or down, at the
+    boundary with the largest ratio); a drift that grows by degrees, a few bad windows on both sides, or a
+    jump with fewer than six windows on a side is not."""
+    t0 = 5.0 * np.arange(16)
+    t1 = t0 + 4.99
+    rng = np.random.default_rng(3)
+    low, high = rng.uniform(0.01, 0.02, 16), rng.uniform(0.2, 0.4, 16)
+    c = change_point(np.r_[low[:7], high[7:]], t0, t1)
+    assert c is not None and (c["at_s"], c["error"], c["windows_before"], c["windows_after"]) == (35.0, "rises", 7, 9)
+    assert c["last_window_before_s"] == [30.0, 34.99] and c["cost_ratio"] >= 10
+    c = change_point(np.r_[high[:9], low[9:]], t0, t1)
+    assert c is not None and (c["at_s"], c["error"]) == (45.0, "falls")
+    assert change_point(np.linspace(0.01, 1.0, 16), t0, t1) is None  # a drift: neighbours differ by little
+    spikes = low.copy()
+    spikes[[2, 11]] = 1.0  # a stop met twice
+    assert change_point(spikes, t0, t1) is None
+    assert change_point(np.r_[low[:5], high[5:]], t0, t1) is None  # five windows before: too few to diagnose alone
+    two = change_point(np.r_[np.full(7, 0.01), 0.08, np.full(8, 1.0)], t0, t1)  # x 8 at 35 s, x 12.5 at 40 s
+    assert (two["at_s"], two["cost_ratio"]) == (40.0, 12.5)
+
+
+def test_a_parameter_changed_during_the_record_is_reported_with_where_it_changed(tmp_path, capsys):
+    """120 s of held random voltages; at 60 s the beam gets heavier (Mg x 1.6), simulated on from the state
+    it had: the report says the error changes there and to diagnose each part. The same record without the
+    change says nothing of the kind."""
+    rng = np.random.default_rng(11)
+    n, hold, k = 12000, 200, 6000
+    u = np.column_stack([np.repeat(rng.uniform(0.0, 1.6, n // hold), hold), np.repeat(rng.uniform(-0.6, 0.6, n // hold), hold)])
+    first = simulate(u[:k], 0.01)
+    heavier = simulate(u[k:], 0.01, params={**load_config(None).params.as_dict(), "Mg": 1.6 * 0.32}, x0=first.x[-1], t0=0.01 * k)
+    same = simulate(u[k:], 0.01, x0=first.x[-1], t0=0.01 * k)
+    for second, changed in ((heavier, True), (same, False)):
+        y = np.vstack([first.y[:k], second.y[:-1]]) + rng.normal(0, 0.002, (n, 2))
+        cols = {"t": 0.01 * np.arange(n), "u_main": u[:, 0], "u_tail": u[:, 1], "pitch": y[:, 0], "yaw": y[:, 1]}
+        csv = write_csv(from_columns("run", cols), tmp_path / f"run_{changed}.csv")
+        assert main([str(csv), "--no-parameters", "--quiet", "--out", str(tmp_path / str(changed))]) == 0
+        rep = json.loads((tmp_path / str(changed) / "report.json").read_text())
+        out = capsys.readouterr().out
+        if changed:
+            c = rep["change_point"]
+            assert c["error"] == "rises" and 55.0 <= c["at_s"] <= 65.0
+            assert "error changes at about" in out and f"--from {c['at_s']:g}" in (tmp_path / "True" / "report.md").read_text()
+        else:
+            assert rep["change_point"] is None and "error changes" not in out
+
+
+def test_a_model_far_off_keeps_a_finite_sum_of_squares():
+    """A trial step of the least-squares fit to an unstable set (a beam 10^6 times lighter under a gravity
+    torque 10^6 times larger) gives residuals held to RESIDUAL_CAP: their sum of squares, which least_squares
+    takes as a dot product, stays finite (it overflowed, with a RuntimeWarning, before); a sane set is not
+    touched."""
+    case = make_case(131, "open_loop", 120.0, n_effects=1, n_groups=2)
+    params = load_config(None).params
+    win = _Windows(case.data, params, 5.0, False, False)
+    every = np.arange(win.starts.size)
+    base = params.as_dict()
+    wild = _residuals(win, [], every, {"I1": np.array([base["I1"] * 1e-6]), "Mg": np.array([base["Mg"] * 1e6])}, 1)[0]
+    assert np.all(np.isfinite(wild)) and np.max(np.abs(wild)) == RESIDUAL_CAP
+    with np.errstate(over="raise"):
+        assert np.isfinite(np.dot(wild, wild))
+    sane = _residuals(win, [], every, None, 1)[0]
+    y = win.simulate([], 1, every)
+    assert np.array_equal(sane, ((y - win.y_win[every][None]) / np.sqrt(win.energy)).reshape(-1))
 
 
 def test_a_batch_row_is_the_simulation_alone_bit_for_bit():

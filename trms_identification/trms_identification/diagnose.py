@@ -59,6 +59,10 @@ with the rig held still under constant voltages: the rotor states at the record'
 as the steady state of its first voltages. Forward selection stops when the
 validation error of the model so far is within ``stop_factor`` (2) times the data's noise.
 
+A record that changed halfway (a mass put on the beam during the run) is not one model: where every
+window from some time on costs the nominal model :data:`CHANGE_COST_RATIO` times more than every window
+before it, or less (:func:`change_point`), the diagnosis says so beside its findings.
+
 Verdicts: ``explained`` (at least one effect or group accepted), ``none`` (nothing accepted and the nominal
 model's validation error is within ``noise_factor`` times the data's noise), ``unexplained`` (nothing
 accepted, error above the noise), ``not_identifiable`` (too few windows, or no rotor excited).
@@ -217,6 +221,11 @@ PARAMETER_PROBE_LOG = math.log(1.05)
 #: ``stop_factor`` times the noise) and more than ``SECOND_PATH_SHARE`` of the nominal model's validation cost.
 SECOND_PATH_NOISE = 1.5
 SECOND_PATH_SHARE = 0.03
+#: The nominal model's error changes at a boundary between windows when every window on one side costs at
+#: least this many times more than every window on the other, with this many windows on each side at least
+#: (what a diagnosis of that side alone needs: three to estimate, three to validate).
+CHANGE_COST_RATIO = 5.0
+CHANGE_MIN_WINDOWS = 6
 
 
 def parameter_groups(ds: Dataset, params: ModelParams, *, lock_pitch: bool = False, lock_yaw: bool = False) -> list[ParameterGroup]:
@@ -285,6 +294,7 @@ class Diagnosis:
     series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # t, measured, nominal, extended (validation windows)
     params: ModelParams | None = None  # the corrected parameters (the given ones where no group was accepted)
     dropped: list[str] = field(default_factory=list)  # groups not significantly off, effects within their limits, at the final refit
+    change: dict[str, Any] | None = None  # where the nominal model's error changes within the record (see change_point)
 
 
 class _Windows:
@@ -503,9 +513,17 @@ def _overrides(base: dict[str, float], free: list[tuple[str, ...]], X: np.ndarra
 
 def _residuals(win: _Windows, effects: list[Effect], windows: np.ndarray, overrides: dict[str, np.ndarray] | None,
                p_count: int) -> np.ndarray:
-    """(P, R) residuals (model minus measurement, each output over the square root of its energy) of the windows."""
+    """(P, R) residuals (model minus measurement, each output over the square root of its energy) of the windows.
+    A model far off (a trial step of the least-squares fit to an unstable set) is held to :data:`RESIDUAL_CAP`
+    in size, so that its sum of squares stays finite: the step is rejected all the same, without an overflow."""
     y = win.simulate(effects, p_count, windows, overrides=overrides)
-    return ((y - win.y_win[windows][None]) / np.sqrt(win.energy)).reshape(p_count, -1)
+    r = ((y - win.y_win[windows][None]) / np.sqrt(win.energy)).reshape(p_count, -1)
+    huge = np.isfinite(r) & (np.abs(r) > RESIDUAL_CAP)
+    return np.where(huge, np.sign(r) * RESIDUAL_CAP, r) if huge.any() else r
+
+
+#: Largest residual size :func:`_residuals` gives (squares summed over a record stay far below the float range).
+RESIDUAL_CAP = 1e100
 
 
 #: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
@@ -766,11 +784,15 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
         verdict = "none" if within else "unexplained"
     departures = _departures(win, y_nom_val, val, noise)
+    every = np.arange(w)
+    y_nom = win.simulate([], 1, every)
+    rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
+    change = change_point(win.costs(y_nom, every)[0], ds.t[win.idx[:, 0]], ds.t[win.idx[:, -1]], rms_w)
     series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
               "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
     return Diagnosis(verdict, findings, {k: round(v, 2) for k, v in fit_nominal.items()},
                      {k: round(v, 2) for k, v in fit_extended.items()}, scheme, split, tested, "",
-                     noise, rms_nom, departures, time.monotonic() - started, effects, series, model.params(), dropped)
+                     noise, rms_nom, departures, time.monotonic() - started, effects, series, model.params(), dropped, change)
 
 
 def _admission(findings: list[Finding], tested: list[dict[str, Any]], path: int, alpha: float) -> None:
@@ -1285,6 +1307,35 @@ def _signed_rank_exact(nz: np.ndarray) -> tuple[float, float]:
     signs = (np.arange(2 ** m)[:, None] >> np.arange(m)[None, :]) & 1  # every assignment of signs, as bits
     null = signs @ ranks
     return observed, float(np.count_nonzero(null >= observed)) / 2 ** m
+
+
+def change_point(costs: np.ndarray, t_from: np.ndarray, t_to: np.ndarray, rms_rad: np.ndarray | None = None
+                 ) -> dict[str, Any] | None:
+    """Where the windows' costs (in time order, from ``t_from`` to ``t_to`` s) jump: the boundary at which every
+    window on one side costs at least :data:`CHANGE_COST_RATIO` times more than every one on the other (the
+    largest such ratio), or None. A rig changed during its record (a mass put on the beam, a brake applied)
+    shows so; a drift grows by degrees, and an effect met in a few windows (a stop, a reversal) is on both
+    sides. ``rms_rad`` (windows, outputs) gives each side's RMS range per output."""
+    costs = np.asarray(costs, float)
+    n, best = costs.size, None
+    for k in range(CHANGE_MIN_WINDOWS, n - CHANGE_MIN_WINDOWS + 1):
+        before, after = costs[:k], costs[k:]
+        up = after.min() / max(before.max(), 1e-300)
+        down = before.min() / max(after.max(), 1e-300)
+        ratio = max(up, down)
+        if ratio >= CHANGE_COST_RATIO and (best is None or ratio > best[0]):
+            best = (ratio, k, "rises" if up >= down else "falls")
+    if best is None:
+        return None
+    ratio, k, how = best
+    # the change is at the boundary or late inside the last window before it (which it then costs little)
+    out: dict[str, Any] = {"at_s": round(float(t_from[k]), 2), "last_window_before_s": [round(float(t_from[k - 1]), 2),
+                           round(float(t_to[k - 1]), 2)], "error": how, "cost_ratio": round(float(ratio), 1),
+                           "windows_before": k, "windows_after": n - k}
+    if rms_rad is not None:
+        out["rms_rad"] = {side: {o: [round(float(v), 4) for v in (r[:, i].min(), r[:, i].max())] for i, o in enumerate(OUTPUTS)}
+                          for side, r in (("before", rms_rad[:k]), ("after", rms_rad[k:]))}
+    return out
 
 
 def _departures(win: _Windows, y_nom: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[dict[str, Any]]:

@@ -57,6 +57,7 @@ def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) 
         "departures": d.departures,
         "tested": d.tested,
         "dropped_at_final_refit": d.dropped,
+        "change_point": d.change,
         "elapsed_s": round(d.elapsed_s, 2),
     }
     if d.reason:
@@ -111,6 +112,17 @@ def _parameters_text(parameters: dict[str, dict[str, Any]], at_bound: list[str] 
                      for k, v in parameters.items())
 
 
+def change_text(c: dict[str, Any]) -> str:
+    """The sentence that says where the nominal model's error changes within the record (``change_point``)."""
+    side = "from then on" if c["error"] == "rises" else "before it"
+    other = "before it" if c["error"] == "rises" else "from then on"
+    return (f"the nominal model's error changes at about {c['at_s']:g} s: every window {side} costs at least "
+            f"{c['cost_ratio']:g} times more than every window {other} ({c['windows_before']} windows before, "
+            f"{c['windows_after']} after). If the rig was changed then (a mass put on, a brake applied), one set of "
+            f"parameters and effects for both parts is a compromise: diagnose each part (--to {c['last_window_before_s'][0]:g}, "
+            f"--from {c['at_s']:g})")
+
+
 def _markdown(rep: dict[str, Any]) -> str:
     lines = [f"# Diagnosis of {rep['source']}", "", f"**Verdict: {rep['verdict']}**" + (f" ({rep['reason']})" if rep.get("reason") else ""),
              "", f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
@@ -136,6 +148,8 @@ def _markdown(rep: dict[str, Any]) -> str:
             gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
             lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
         lines.append("")
+    if rep.get("change_point"):
+        lines += ["## A change within the record", "", change_text(rep["change_point"]) + ".", ""]
     if rep["departures"]:
         lines += ["## Where the nominal model departs most (validation windows)", "",
                   "| output | from s | to s | RMS rad | noise rad | region |", "|---|---|---|---|---|---|"]
@@ -228,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
               + _parameters_text(f.parameters, f.at_bound) + f"; gain {f.gain}")
     if args.whole:
         print(f"  whole-record simulation RMS (rad): {extra['pure_simulation_rms_rad']}")
+    if d.change:
+        print(f"  note: {change_text(d.change)}")
     if d.fit_nominal:
         print(f"  validation fit: nominal {d.fit_nominal}, extended {d.fit_extended}")
     print(f"  report: {args.out / 'report.md'}" + (f"; extended model: {rep['extended_parameter_file']}"
