@@ -48,9 +48,9 @@ def main(data_dir: Path) -> None:
         """The account fitted on windows ``on`` from up to 65 starts (log factors), its cost there and on ``judge``."""
         free = [t for n in names for t in groups[n].free]
         grid = [np.array(s, float) for s in itertools.product(*[[-0.7, 0.0, 0.7, 2.0]] * len(free))]
+        slots = [(effects[key], D._fit_candidate(win, effects[key], [], on)[0])] if key else []  # the effect's grids, once
         best = None
         for start in [np.zeros(len(free)), *grid[:: max(1, len(grid) // 64)]]:
-            slots = [(effects[key], D._fit_candidate(win, effects[key], [], on)[0])] if key else []
             f = D._lsq(win, [], on, free, start, max_nfev=80, slots=slots)
             best = f if best is None or f.cost < best.cost else best
         fx = [effects[key].build(best.effect_values[0])] if key else []

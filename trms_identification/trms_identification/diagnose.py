@@ -735,7 +735,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         return Diagnosis("not_identifiable", [], {}, {}, scheme, split, reason="neither rotor's voltage changes: no excitation",
                          elapsed_s=time.monotonic() - started, params=params)
     noise = {name: noise_level(ds.y[:, i]) for i, name in enumerate(OUTPUTS)}
-    y_nom_val = win.simulate([], 1, val)[0]
+    every = np.arange(w)
+    y_nom = win.simulate([], 1, every)  # every window once (a window's rows are the same alone or in a batch)
+    y_nom_val = y_nom[0][val]
     fit_nominal = _fits(win, y_nom_val, val)
     rms_nom = dict(zip(OUTPUTS, _rms(win, y_nom_val, val)))
     every_candidate: list[Any] = [*candidates(ds), *(parameter_groups(ds, params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
@@ -784,8 +786,6 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
         verdict = "none" if within else "unexplained"
     departures = _departures(win, y_nom_val, val, noise)
-    every = np.arange(w)
-    y_nom = win.simulate([], 1, every)
     rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
     change = change_point(win.costs(y_nom, every)[0], ds.t[win.idx[:, 0]], ds.t[win.idx[:, -1]], rms_w)
     series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
