@@ -2,7 +2,7 @@
 groups (required: under 60 s), beside the effects-only run.
 
 The data: the simulator with a hidden dead zone on the main rotor, noise and quantisation, open-loop
-excitation of both rotors. Ours: :func:`trms_identification.diagnose.diagnose` (every window of every
+excitation of both rotors. Ours: :func:`trms_identification.diagnosis.diagnose` (every window of every
 grid value in one batch simulation). Baseline, what a user would otherwise write: the same windows
 and grid simulated one at a time with :func:`trms_sim.simulate`; it is timed for one candidate's first
 grid (12 values) and compared with our batch evaluation of that same grid. Prints one JSON line.
@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "trms_identificatio
 from hidden_effects import DT, NOISE_RAD, QUANTUM_RAD
 
 from trms_identification.datasets import Dataset, from_columns
-from trms_identification.diagnose import _Windows, candidates, diagnose, parameter_groups
+from trms_identification.diagnosis import candidates, diagnose, parameter_groups
+from trms_identification.diagnosis.windows import Windows
 from trms_sim import default_params, simulate
 from trms_sim.effects import DeadZone
 from trms_sim.params import ModelConfig
@@ -55,7 +56,7 @@ def main() -> None:
     start = time.perf_counter()
     d_fx = diagnose(ds, parameters=False)
     t_fx = time.perf_counter() - start
-    win = _Windows(ds, default_params(), 5.0, False, False)
+    win = Windows(ds, default_params(), 5.0, False, False)
     est = np.arange(0, win.starts.size, 2)
     cand = next(c for c in candidates(ds) if c.key == "dead_zone:main")
     grid = cand.grids["threshold_v"]

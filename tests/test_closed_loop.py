@@ -65,7 +65,7 @@ def test_both_axes_settle_and_parameter_changes_are_validated_and_bumpless(tmp_p
 
     # and the diagnosis reads it too: the simulator's own nominal model explains it
     from trms_identification.datasets import load_bag
-    from trms_identification.diagnose import diagnose
+    from trms_identification.diagnosis import diagnose
 
     assert diagnose(load_bag(rec.bag)).verdict == "none"
 

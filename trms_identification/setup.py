@@ -27,7 +27,7 @@ setup(
             "player = trms_identification.nodes.player:main",
             "trms-bag-to-csv = trms_identification.cli:bag_to_csv_main",
             "trms-identify = trms_identification.cli:identify_main",
-            "trms-diagnose = trms_identification.diagnose_report:main",
+            "trms-diagnose = trms_identification.diagnosis.cli:main",
         ],
     },
 )

@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from trms_identification import diagnose as D
 from trms_identification.datasets import Dataset, load
-from trms_identification.diagnose_report import check_inputs
+from trms_identification.diagnosis import candidates, parameter_groups
+from trms_identification.diagnosis.fitting import Fit, fit_grid, lsq, overrides
+from trms_identification.diagnosis.report import check_inputs
+from trms_identification.diagnosis.windows import Windows
 from trms_sim.params import load_config
 
 #: (vocabulary effect or None, parameter groups, label)
@@ -36,25 +38,25 @@ def main(data_dir: Path) -> None:
     keep = ds.t >= 33.0  # as --from 33
     ds = Dataset(ds.t[keep], ds.u[keep], ds.y[keep], {k: v[keep] for k, v in ds.extras.items()}, ds.dt, ds.report)
     ds = check_inputs(ds, 0.104, 24.0)  # --input-scale 0.104 --input-limit 24
-    win = D._Windows(ds, base.params, 3.0, False, False)  # --window 3
+    win = Windows(ds, base.params, 3.0, False, False)  # --window 3
     w = win.starts.size
     est, val = np.arange(0, w, 2), np.arange(1, w, 2)
     c0 = win.costs(win.simulate([], 1, np.arange(w)), np.arange(w))[0]
     print(f"{w} windows; the calibrated model's cost: estimation {c0[est].sum():.1f}, validation {c0[val].sum():.1f}")
-    groups = {g.name: g for g in D.parameter_groups(ds, base.params)}
-    effects = {c.key: c for c in D.candidates(ds)}
+    groups = {g.name: g for g in parameter_groups(ds, base.params)}
+    effects = {c.key: c for c in candidates(ds)}
 
-    def fit(key: str | None, names: tuple[str, ...], on: np.ndarray, judge: np.ndarray) -> tuple[float, float, D._Fit]:
+    def fit(key: str | None, names: tuple[str, ...], on: np.ndarray, judge: np.ndarray) -> tuple[float, float, Fit]:
         """The account fitted on windows ``on`` from up to 65 starts (log factors), its cost there and on ``judge``."""
         free = [t for n in names for t in groups[n].free]
         grid = [np.array(s, float) for s in itertools.product(*[[-0.7, 0.0, 0.7, 2.0]] * len(free))]
-        slots = [(effects[key], D._fit_candidate(win, effects[key], [], on)[0])] if key else []  # the effect's grids, once
+        slots = [(effects[key], fit_grid(win, effects[key], [], on)[0])] if key else []  # the effect's grids, once
         best = None
         for start in [np.zeros(len(free)), *grid[:: max(1, len(grid) // 64)]]:
-            f = D._lsq(win, [], on, free, start, max_nfev=80, slots=slots)
+            f = lsq(win, [], on, free, start, max_nfev=80, slots=slots)
             best = f if best is None or f.cost < best.cost else best
         fx = [effects[key].build(best.effect_values[0])] if key else []
-        over = D._overrides(base.params.as_dict(), free, best.x[None]) if free else None
+        over = overrides(base.params.as_dict(), free, best.x[None]) if free else None
         y = win.simulate(fx, 1, judge, overrides=over)
         return best.cost, float(win.costs(y, judge)[0].sum()), best
 

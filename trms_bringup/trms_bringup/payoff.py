@@ -6,7 +6,7 @@ For each case, a rig whose parameters are off or that has an effect the nominal 
 
 1. a closed-loop record of it (120 s at 100 Hz, the nominal demo gains, random set-point steps and a
    dither, 1 mrad sensor noise and encoder quantisation), as a user records a rig;
-2. :func:`trms_identification.diagnose.diagnose` on that record: the corrected parameters and the
+2. :func:`trms_identification.diagnosis.diagnose` on that record: the corrected parameters and the
    effects it names make the extended model;
 3. the loop tuned on the extended model (:mod:`trms_control.nonlinear_tuning`, the demo's command and
    budget, its first swarm holding the gains in use) against the demo's gains (tuned the same way on
@@ -120,7 +120,7 @@ def _demo_x(problem: Any) -> np.ndarray:
 def run_case(case: PayoffCase, *, iterations: int = 40, population: int = 40, seed: int = 0) -> dict[str, Any]:
     """Record, diagnose, tune on the extended model, run both sets of gains on the true plant."""
     from trms_control.nonlinear_tuning import DEMO_BOUNDS, DEMO_PENALTY, NonlinearProblem, profile_metrics, tune_nonlinear
-    from trms_identification.diagnose import diagnose
+    from trms_identification.diagnosis import diagnose
 
     started = time.perf_counter()
     ds = record(case)

@@ -201,7 +201,7 @@ def _sane(x):  # pragma: no cover - compiled; every state finite and below 1e6 (
 
 
 def _make_nonlinear(step, store, sane):
-    """The closed loops' kernel around one compiled RK4 ``step`` of the plant (:func:`trms_sim.fastpath._rk4_step`)."""
+    """The closed loops' kernel around one compiled RK4 ``step`` of the plant (:func:`trms_sim.fastpath.rk4_step`)."""
     def kernel(x0, C, E, dt, substeps, rp, ry, ffp, lp, ly, dom_p, dom_y, states, volts):  # pragma: no cover - compiled
         scp, ipp, dep, gap, inp = lp
         scy, ipy, dey, gay, iny = ly
@@ -274,25 +274,10 @@ def _nonlinear_kernel(with_effects: bool):
     if key in _compiled:
         return _compiled[key]
     _kernels()
-    from trms_sim import model
-
     if numba is not None:
         from trms_sim import fastpath
 
-        sgn = numba.njit(cache=True)(model._sign_scalar)
-        eq = numba.njit(cache=True)(model._bind(model._equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
-        terms = fastpath._terms_kernel() if with_effects else None
-
-        if with_effects:
-            @numba.njit(cache=True)
-            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled
-                g1, g2, m_yaw = terms(x, t, e)
-                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
-        else:
-            @numba.njit(cache=True)
-            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled
-                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-        kern = _make_nonlinear(fastpath._rk4_step(stage, f"step_{key}"), fastpath._compiled_helpers()[2],
+        kern = _make_nonlinear(fastpath.rk4_step(fastpath.compiled_stage(with_effects), f"step_{key}"), fastpath.compiled_helpers()[2],
                                numba.njit(cache=True)(_sane))
         kern.__name__ = kern.__qualname__ = key
         _compiled[key] = numba.njit(cache=True)(kern)

@@ -6,7 +6,7 @@ from collections import Counter
 
 from hidden_effects import KINDS, PARAMETER_TRUTH, channel_of, make_case, parameters_close
 
-from trms_identification.diagnose import diagnose
+from trms_identification.diagnosis import diagnose
 from trms_sim.params import default_params
 
 

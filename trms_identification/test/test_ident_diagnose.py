@@ -10,18 +10,12 @@ import pytest
 from hidden_effects import make_case
 
 from trms_identification.datasets import from_columns, write_csv
-from trms_identification.diagnose import (
-    RESIDUAL_CAP,
-    Finding,
-    _admission,
-    _residuals,
-    _Windows,
-    calibrate,
-    change_point,
-    diagnose,
-    pure_simulation_rms,
-)
-from trms_identification.diagnose_report import main
+from trms_identification.diagnosis import Finding, calibrate, candidates, change_point, diagnose, pure_simulation_rms
+from trms_identification.diagnosis.cli import main
+from trms_identification.diagnosis.findings import note_admission
+from trms_identification.diagnosis.fitting import RESIDUAL_CAP, lsq, overrides, residuals
+from trms_identification.diagnosis.statistics import paired_test
+from trms_identification.diagnosis.windows import Windows, zoh
 from trms_sim import simulate
 from trms_sim.effects import build_effects
 from trms_sim.params import load_config
@@ -191,7 +185,7 @@ def test_a_finding_accepted_over_two_folds_says_so_in_its_evidence():
               {"effect": "backlash", "channel": "tail", "p_value": 0.001, "folds": 1},
               {"effect": "input_delay", "channel": "main", "p_value": 0.0156, "folds": 2, "path": 2},  # a path not kept
               {"effect": "input_delay", "channel": "main", "p_value": 0.3, "folds": 2}]
-    _admission([dz, grav, ok, other], tested, path=1, alpha=0.05)
+    note_admission([dz, grav, ok, other], tested, path=1, alpha=0.05)
     assert dz.evidence.endswith("accepted by the test over both folds (fitted on either half of the windows, judged on the other: "
                                 "p = 0.016)")
     assert "both folds" in grav.evidence and "p = 0.0078" in grav.evidence
@@ -218,9 +212,7 @@ def test_the_rotor_models_closed_form_zoh_matches_scipy(num, den):
     repeated poles or a numerator with a zero) gives scipy's coefficients."""
     from scipy import signal
 
-    from trms_identification.diagnose import _zoh
-
-    n, d = _zoh.__wrapped__(num, den, 0.01)
+    n, d = zoh.__wrapped__(num, den, 0.01)
     n_ref, d_ref, _ = signal.cont2discrete((list(num), list(den)), 0.01, method="zoh")
     np.testing.assert_allclose(np.squeeze(n), np.squeeze(n_ref), rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(d, d_ref, rtol=1e-12, atol=1e-15)
@@ -297,14 +289,14 @@ def test_a_model_far_off_keeps_a_finite_sum_of_squares():
     touched."""
     case = make_case(131, "open_loop", 120.0, n_effects=1, n_groups=2)
     params = load_config(None).params
-    win = _Windows(case.data, params, 5.0, False, False)
+    win = Windows(case.data, params, 5.0, False, False)
     every = np.arange(win.starts.size)
     base = params.as_dict()
-    wild = _residuals(win, [], every, {"I1": np.array([base["I1"] * 1e-6]), "Mg": np.array([base["Mg"] * 1e6])}, 1)[0]
+    wild = residuals(win, [], every, {"I1": np.array([base["I1"] * 1e-6]), "Mg": np.array([base["Mg"] * 1e6])}, 1)[0]
     assert np.all(np.isfinite(wild)) and np.max(np.abs(wild)) == RESIDUAL_CAP
     with np.errstate(over="raise"):
         assert np.isfinite(np.dot(wild, wild))
-    sane = _residuals(win, [], every, None, 1)[0]
+    sane = residuals(win, [], every, None, 1)[0]
     y = win.simulate([], 1, every)
     assert np.array_equal(sane, ((y - win.y_win[every][None]) / np.sqrt(win.energy)).reshape(-1))
 
@@ -313,25 +305,23 @@ def test_a_batch_row_is_the_simulation_alone_bit_for_bit():
     """The least-squares Jacobian takes its base point from the function's last evaluation instead of
     simulating it again in the batch: that is only the same fit if a row of a batch is computed exactly as
     the same parameters alone (parameter factors and an effect's parameter varied across the batch)."""
-    from trms_identification.diagnose import _overrides, _residuals, _Windows
     from trms_sim.effects import DeadZone
     from trms_sim.params import default_params
 
     case = make_case(4, "open_loop", 60.0)
-    win = _Windows(case.data, default_params(), 5.0, False, False)
+    win = Windows(case.data, default_params(), 5.0, False, False)
     windows = np.arange(len(win.starts))
     free = [("Mg",), ("a1", "b1"), ("T11",)]
     X = np.array([[0.1, -0.05, 0.2], [0.1001, -0.05, 0.2], [0.1, -0.0499, 0.2], [0.1, -0.05, 0.2001]])
     threshold = np.array([0.2, 0.2, 0.2, 0.2001])
     base = default_params().as_dict()
-    batch = _residuals(win, [DeadZone("main", threshold)], windows, _overrides(base, free, X), 4)
+    batch = residuals(win, [DeadZone("main", threshold)], windows, overrides(base, free, X), 4)
     for i in range(4):
-        alone = _residuals(win, [DeadZone("main", threshold[i:i + 1])], windows, _overrides(base, free, X[i:i + 1]), 1)[0]
+        alone = residuals(win, [DeadZone("main", threshold[i:i + 1])], windows, overrides(base, free, X[i:i + 1]), 1)[0]
         assert np.array_equal(alone, batch[i])
     # and a fit with nothing continuous to fit (an input delay's whole samples are its grid's): the base point alone
-    from trms_identification.diagnose import _lsq, candidates
     delay = next(c for c in candidates(case.data) if c.key == "input_delay:both")
-    fit = _lsq(win, [], windows, [], slots=[(delay, {"delay_s": 0.1})])
+    fit = lsq(win, [], windows, [], slots=[(delay, {"delay_s": 0.1})])
     assert fit.x.size == 0 and fit.effect_values == [{"delay_s": 0.1}] and fit.cost > 0
 
 
@@ -340,8 +330,6 @@ def test_the_windows_signed_rank_test_gives_scipys_p_values():
     one array (scipy.stats.wilcoxon runs its permutation test there, one call per assignment); it must be
     SciPy's number exactly, else the selection would change."""
     from scipy import stats
-
-    from trms_identification.diagnose import _paired_test
 
     rng = np.random.default_rng(11)
     counted = 0
@@ -352,6 +340,6 @@ def test_the_windows_signed_rank_test_gives_scipys_p_values():
         if not np.any(d != 0):
             continue
         ref = stats.wilcoxon(d, alternative="greater", zero_method="wilcox")
-        assert _paired_test(d) == (float(ref.statistic), float(ref.pvalue)), d
+        assert paired_test(d) == (float(ref.statistic), float(ref.pvalue)), d
         counted += bool(np.any(d == 0) or np.unique(np.abs(d[d != 0])).size < np.count_nonzero(d))
     assert counted >= 40  # most draws take the counted path (ties or zeros), the rest SciPy's own

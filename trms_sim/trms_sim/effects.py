@@ -22,21 +22,55 @@ shared/spec/trms-model.md is defined below: ``dead_zone``, ``thrust_asymmetry``,
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
 
 from .errors import ParameterFileError
+from .fastpath import play_series
 
-__all__ = ["Effect", "EFFECTS", "register_effect", "validate_effects", "build_effects", "effects_spec", "DeadZone",
+__all__ = ["Effect", "ParameterSpec", "EFFECTS", "register_effect", "validate_effects", "build_effects", "effects_spec", "DeadZone",
            "ThrustAsymmetry", "Backlash", "InputDelay", "YawCable", "YawStopper", "ThrustDrift", "SensorOffset", "CrossCoupling"]
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter of an effect, declared once on its class: its unit, the bounds a fit may search
+    (``bounds``), the value at which the effect does nothing (``neutral``, None where there is none: a
+    rest angle, a stop's limit), the smallest departure from it that counts as the effect
+    (``detection_limit``: below it a fit only soaks up other errors), and the coarse grid a fit starts
+    from (``grid``; with ``grid_scale`` "yaw_span", fractions of the record's largest yaw angle).
+    ``continuous`` is False for a parameter that acts in whole samples (a delay: no gradient)."""
+
+    unit: str
+    bounds: tuple[float, float]
+    grid: tuple[float, ...]
+    neutral: float | None = None
+    detection_limit: float | None = None
+    grid_scale: str = ""
+    continuous: bool = True
+
+
+def _grid(*parts: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.concatenate(parts))
+
+
+def _specs(**specs: ParameterSpec) -> Mapping[str, ParameterSpec]:
+    """An effect class's parameter declarations (read-only)."""
+    return MappingProxyType(specs)
 
 
 class Effect:
     """Base class of a model extension; every hook defaults to "no change"."""
 
-    #: Vocabulary name of the effect (shared/spec/trms-model.md).
+    #: Vocabulary name of the effect (docs/model.md).
     name: ClassVar[str] = ""
+    #: Channels the effect can act on (the first argument of the constructor when there is more than one).
+    CHANNELS: ClassVar[tuple[str, ...]] = ()
+    #: The parameters a diagnosis fits, by constructor keyword.
+    PARAMETERS: ClassVar[Mapping[str, ParameterSpec]] = MappingProxyType({})
 
     def reset(self) -> None:
         """Clear any internal state (delay line, backlash position)."""
@@ -162,6 +196,8 @@ class DeadZone(Effect):
     """A rotor gives no thrust until |u| exceeds ``threshold_v``; beyond, it sees |u| - threshold (continuous)."""
 
     name = "dead_zone"
+    CHANNELS = ("main", "tail")
+    PARAMETERS = _specs(threshold_v=ParameterSpec("V", (0.0, 1.5), _grid(np.linspace(0.03, 0.9, 12)), 0.0, 0.05))
 
     def __init__(self, channel: str, threshold_v: Any) -> None:
         self.channel, self.i = channel, _rotor(channel)
@@ -189,6 +225,9 @@ class ThrustAsymmetry(Effect):
     """A rotor's torque is ``backward_gain`` times the model's when it spins backwards (tau < 0)."""
 
     name = "thrust_asymmetry"
+    CHANNELS = ("main", "tail")
+    PARAMETERS = _specs(backward_gain=ParameterSpec("-", (0.1, 3.0), _grid(np.linspace(0.3, 0.9, 6), np.linspace(1.1, 2.0, 6)),
+                                                 1.0, 0.1))
 
     def __init__(self, channel: str, backward_gain: Any) -> None:
         self.channel, self.i = channel, _rotor(channel)
@@ -211,6 +250,8 @@ class Backlash(Effect):
     """Play of total ``width_v`` between command and rotor: the rotor's voltage follows only when pushed past half the play."""
 
     name = "backlash"
+    CHANNELS = ("main", "tail")
+    PARAMETERS = _specs(width_v=ParameterSpec("V", (0.0, 2.0), _grid(np.linspace(0.05, 1.2, 12)), 0.0, 0.05))
 
     def __init__(self, channel: str, width_v: Any) -> None:
         self.channel, self.i = channel, _rotor(channel)
@@ -229,8 +270,6 @@ class Backlash(Effect):
         return out
 
     def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
-        from .fastpath import play_series  # local import: fastpath imports the model, which imports effects
-
         half = 0.5 * np.reshape(self.width_v, -1)
         out = np.array(np.broadcast_to(u, (max(half.size, u.shape[0]), *u.shape[1:])), dtype=float)
         out[..., self.i] = play_series(np.ascontiguousarray(out[..., self.i]), np.broadcast_to(half, out.shape[0]).copy())
@@ -245,6 +284,9 @@ class InputDelay(Effect):
     """A transport delay of ``delay_s`` (whole samples) between command and rotor on ``main``, ``tail`` or ``both``."""
 
     name = "input_delay"
+    CHANNELS = ("main", "tail", "both")
+    PARAMETERS = _specs(delay_s=ParameterSpec("s", (0.0, 1.0), (0.02, 0.04, 0.06, 0.08, 0.1, 0.13, 0.16, 0.2, 0.25, 0.3, 0.4, 0.5),
+                                           0.0, 0.03, continuous=False))
 
     def __init__(self, channel: str, delay_s: Any) -> None:
         if channel not in (*ROTORS, "both"):
@@ -297,6 +339,9 @@ class YawCable(Effect):
     """The cable twists and pulls yaw back to ``rest_rad`` with ``stiffness_nm_per_rad``."""
 
     name = "yaw_cable"
+    CHANNELS = ("yaw",)
+    PARAMETERS = _specs(stiffness_nm_per_rad=ParameterSpec("N m/rad", (0.0, 2.0), _grid(np.geomspace(0.005, 0.3, 8)), 0.0, 0.005),
+                        rest_rad=ParameterSpec("rad", (-10.0, 10.0), _grid(np.linspace(-1.0, 1.0, 5))))
 
     def __init__(self, stiffness_nm_per_rad: Any, rest_rad: Any = 0.0) -> None:
         self.stiffness_nm_per_rad = _value(stiffness_nm_per_rad, "stiffness_nm_per_rad", 0.0, 10.0)
@@ -318,6 +363,8 @@ class YawStopper(Effect):
     """Mechanical stops at +-``limit_rad`` of yaw: a stiff spring with damping beyond them."""
 
     name = "yaw_stopper"
+    CHANNELS = ("yaw",)
+    PARAMETERS = _specs(limit_rad=ParameterSpec("rad", (0.01, 2 * np.pi), _grid(np.linspace(0.5, 1.05, 12)), grid_scale="yaw_span"))
 
     def __init__(self, limit_rad: Any, stiffness_nm_per_rad: float = 20.0, damping_nms_per_rad: float = 0.5) -> None:
         self.limit_rad = _value(limit_rad, "limit_rad", 0.0, 100.0)
@@ -345,6 +392,9 @@ class ThrustDrift(Effect):
     """A rotor's torque drifts linearly in time: factor ``1 + drift_per_min * t / 60`` (heating)."""
 
     name = "thrust_drift"
+    CHANNELS = ("main", "tail")
+    PARAMETERS = _specs(drift_per_min=ParameterSpec("1/min", (-0.5, 0.5), _grid(np.linspace(-0.3, -0.03, 6), np.linspace(0.03, 0.3, 6)),
+                                                 0.0, 0.02))
 
     def __init__(self, channel: str, drift_per_min: Any, time_offset_s: Any = 0.0) -> None:
         self.channel, self.i = channel, _rotor(channel)
@@ -372,6 +422,9 @@ class SensorOffset(Effect):
     """An angle sensor (``pitch`` or ``yaw``) reads ``offset_rad`` more than the true angle."""
 
     name = "sensor_offset"
+    CHANNELS = ("pitch", "yaw")
+    PARAMETERS = _specs(offset_rad=ParameterSpec("rad", (-1.0, 1.0), _grid(np.linspace(-0.25, -0.02, 6), np.linspace(0.02, 0.25, 6)),
+                                              0.0, 0.01))
 
     def __init__(self, channel: str, offset_rad: Any) -> None:
         if channel not in ("pitch", "yaw"):
@@ -394,6 +447,8 @@ class CrossCoupling(Effect):
     """The main rotor's reaction torque on yaw is ``gain`` times the model's."""
 
     name = "cross_coupling"
+    CHANNELS = ("yaw",)
+    PARAMETERS = _specs(gain=ParameterSpec("-", (0.0, 5.0), _grid(np.linspace(0.2, 0.85, 6), np.linspace(1.15, 2.5, 6)), 1.0, 0.1))
 
     def __init__(self, gain: Any) -> None:
         self.gain = _value(gain, "gain", 0.0, 10.0)

@@ -1,7 +1,7 @@
 """Compiled batch kernel for the model (Numba), used by :func:`trms_sim.simulate_batch`.
 
 The kernel compiles the very same equation function as the Python and NumPy paths
-(:func:`trms_sim.model._equations`), with :mod:`math` bound for its globals, and runs RK4 over
+(:func:`trms_sim.equations.equations`), with :mod:`math` bound for its globals, and runs RK4 over
 every experiment of a batch in machine code. The effects that act inside the equations (thrust
 asymmetry and drift, yaw cable and stop) come in as a table of their terms, one row per experiment
 (:func:`effect_table`, from each effect's :meth:`~trms_sim.effects.Effect.kernel_terms`); an effect
@@ -15,9 +15,10 @@ import math
 
 import numpy as np
 
-from . import model
+from .equations import bind, equations, sign_scalar
 
-__all__ = ["available", "batch_nominal", "effect_table", "EFFECT_COLUMNS", "play_series"]
+__all__ = ["available", "batch_nominal", "batch_effects", "effect_table", "EFFECT_COLUMNS", "play_series", "compiled_stage",
+           "rk4_step", "compiled_helpers"]
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
 #: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
@@ -53,34 +54,33 @@ def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms o
     return g1, g2, m_yaw
 
 
-_terms = None
+_stages: dict[bool, object] = {}
 
 
-def _terms_kernel():
-    """The effects' in-equation terms (thrust gains, yaw torque) from a table row, compiled once (also for
-    :mod:`trms_control.batch_loop`'s closed loops)."""
-    global _terms
-    if _terms is None:
-        _terms = numba.njit(cache=True)(_effect_terms)
-    return _terms
+def compiled_stage(with_effects: bool):
+    """The equations at a state tuple, compiled: ``stage(x, t, c, e, u1, u2)`` gives the 7 derivatives, with the
+    in-equation terms of the effect table row ``e`` (``with_effects``) or the nominal equations (``e`` unused).
+    One function for the open-loop kernels here and the closed loops of :mod:`trms_control.batch_loop`."""
+    if with_effects not in _stages:
+        sgn = numba.njit(cache=True)(sign_scalar)
+        eq = numba.njit(cache=True)(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
+        if with_effects:
+            terms = numba.njit(cache=True)(_effect_terms)
+
+            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with the effects' terms
+                g1, g2, m_yaw = terms(x, t, e)
+                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
+        else:
+            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the nominal equations
+                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
+        name = "stage_fx" if with_effects else "stage_nominal"
+        stage.__name__ = stage.__qualname__ = name
+        _stages[with_effects] = numba.njit(cache=True)(stage)
+    return _stages[with_effects]
 
 
 def _build():
-    sgn = numba.njit(cache=True)(model._sign_scalar)
-    eq = numba.njit(cache=True)(model._bind(model._equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
-
-    terms = _terms_kernel()
-
-    @numba.njit(cache=True)
-    def stage_fx(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with the effects' terms
-        g1, g2, m_yaw = terms(x, t, e)
-        return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
-
-    @numba.njit(cache=True)
-    def stage_nominal(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the nominal equations
-        return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-
-    return _rk4_kernel(stage_nominal, "kernel_nominal"), _rk4_kernel(stage_fx, "kernel_effects")
+    return _rk4_kernel(compiled_stage(False), "kernel_nominal"), _rk4_kernel(compiled_stage(True), "kernel_effects")
 
 
 def _axpy(x, a, d):  # pragma: no cover - compiled; x + a d for the 7-state tuples
@@ -108,7 +108,7 @@ def _store(out, b, k, x):  # pragma: no cover - compiled; one sample's state int
 _helpers = None
 
 
-def _compiled_helpers():
+def compiled_helpers():
     """``_axpy``, ``_rk4_sum`` and ``_store`` compiled once (for every kernel here and in
     :mod:`trms_control.batch_loop`)."""
     global _helpers
@@ -117,11 +117,11 @@ def _compiled_helpers():
     return _helpers
 
 
-def _rk4_step(stage, name: str):
+def rk4_step(stage, name: str):
     """One RK4 step of ``stage`` (the equations at a state tuple and time), compiled: ``step(x, t, h, c, e,
     u1, u2)`` gives the state after h (s). Written once for the open-loop kernels here and the closed loops
     of :mod:`trms_control.batch_loop`; the state is a tuple of 7 floats, which stays in registers."""
-    axpy, rk4_sum, _ = _compiled_helpers()
+    axpy, rk4_sum, _ = compiled_helpers()
 
     def step(x, t, h, c, e, u1, u2):  # pragma: no cover - compiled
         hh = 0.5 * h
@@ -139,8 +139,8 @@ def _rk4_kernel(stage, name: str):
     """The RK4 loop over a batch around one ``stage``, compiled for that stage: a kernel each without a
     run-time branch (``name`` keeps their cached machine code apart). With the state as a tuple (before:
     arrays) it runs about 1.35 times as fast, with the same arithmetic in the same order."""
-    step = _rk4_step(stage, f"step_{name}")
-    store = _compiled_helpers()[2]
+    step = rk4_step(stage, f"step_{name}")
+    store = compiled_helpers()[2]
 
     def kernel(X0, U, C, E, dt, t0, substeps, out):  # pragma: no cover - compiled
         nb, n = U.shape[0], U.shape[1]

@@ -1,4 +1,4 @@
-"""The nominal nonlinear TRMS model (shared/spec/trms-model.md), written once for scalars and arrays.
+"""The nominal nonlinear TRMS model (docs/model.md): its state, coefficients and right-hand side.
 
 State ``x = [pitch, pitch_rate, yaw, yaw_rate, tau_main, tau_tail, x_cross]`` in rad, rad/s and
 dimensionless rotor/filter states; input ``u = [u_main, u_tail]`` in V, model convention
@@ -10,13 +10,13 @@ optional effects into a fast closure; :func:`rhs` is the same right-hand side as
 from __future__ import annotations
 
 import math
-import types
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .effects import Effect
+from .equations import N_COEFFICIENTS, equations, equations_numpy, sign_scalar
 from .params import PARAMETER_UNITS, ModelParams, default_params
 
 __all__ = [
@@ -46,55 +46,6 @@ U_LIMIT_V = 2.5
 
 #: ``f(t, psi, dpsi, phi, dphi, tau1, tau2, x_R, u1, u2) -> 7 derivatives``
 Derivative = Callable[..., tuple]
-
-
-def _sign_scalar(v: float) -> float:
-    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-
-
-# Functions the equations call; :func:`_bind` rebinds them for NumPy arrays or Numba.
-_sin, _cos, _sgn = math.sin, math.cos, _sign_scalar
-
-
-# Index of each coefficient in the tuple (or array row) built by :func:`coefficients`.
-(_A1, _B1, _A2, _B2, _MG, _KGY, _B1PSI, _B2PSI, _B1PHI, _B2PHI, _INV_I1, _INV_I2, _K1_T11,
- _T10_T11, _K2_T21, _T20_T21, _INV_TP, _KC_DIRECT, _KC_FILTER, _PITCH_FREE, _YAW_FREE) = range(21)
-N_COEFFICIENTS = 21
-
-
-def _equations(psi, dpsi, phi, dphi, tau1, tau2, xr, u1, u2, c, g1, g2, m_pitch, m_yaw):
-    """The nominal equations of shared/spec/trms-model.md, the only place they are written.
-
-    ``c`` holds the coefficients of :func:`coefficients`; ``g1, g2`` are factors on the rotor
-    torques and ``m_pitch, m_yaw`` torques (N m) added by effects (1, 1, 0, 0 for the nominal
-    model). ``_sin``, ``_cos`` and ``_sgn`` are globals bound per backend (math, NumPy, Numba).
-    """
-    M1 = (c[_A1] * tau1 * abs(tau1) + c[_B1] * tau1) * g1        # main rotor torque
-    M2 = (c[_A2] * tau2 * abs(tau2) + c[_B2] * tau2) * g2        # tail rotor torque
-    M_G = c[_KGY] * M1 * dphi * _cos(psi)                          # gyroscopic torque
-    M_Bpsi = c[_B1PSI] * dpsi + c[_B2PSI] * _sgn(dpsi)            # pitch friction
-    M_Bphi = c[_B1PHI] * dphi + c[_B2PHI] * _sgn(dphi)            # yaw friction
-    M_R = c[_KC_DIRECT] * tau1 + c[_KC_FILTER] * xr               # cross reaction (lead-lag)
-    ddpsi = (M1 - c[_MG] * _sin(psi) - M_Bpsi - M_G + m_pitch) * c[_INV_I1]
-    ddphi = (M2 - M_Bphi - M_R + m_yaw) * c[_INV_I2]
-    return (
-        dpsi * c[_PITCH_FREE],
-        ddpsi * c[_PITCH_FREE],
-        dphi * c[_YAW_FREE],
-        ddphi * c[_YAW_FREE],
-        c[_K1_T11] * u1 - c[_T10_T11] * tau1,
-        c[_K2_T21] * u2 - c[_T20_T21] * tau2,
-        (tau1 - xr) * c[_INV_TP],
-    )
-
-
-def _bind(fn, **names):
-    """The same code as ``fn`` with some global names bound to other objects (math or NumPy)."""
-    return types.FunctionType(fn.__code__, {**fn.__globals__, **names}, fn.__name__)
-
-
-_equations_math = _equations
-_equations_numpy = _bind(_equations, _sin=np.sin, _cos=np.cos, _sgn=np.sign)
 
 
 def param_values(params: ModelParams | Mapping[str, Any] | Sequence[ModelParams] | None) -> dict[str, Any]:
@@ -168,8 +119,8 @@ def make_derivative(
         Use NumPy functions (for arrays) instead of :mod:`math` (for floats).
     """
     c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross_gain(effects))
-    eq = _equations_numpy if vectorised else _equations_math
-    sign = np.sign if vectorised else _sign_scalar
+    eq = equations_numpy if vectorised else equations
+    sign = np.sign if vectorised else sign_scalar
     gain_effects = [e for e in effects if type(e).rotor_gains is not Effect.rotor_gains]
     torque_effects = [e for e in effects if type(e).extra_torques is not Effect.extra_torques]
 

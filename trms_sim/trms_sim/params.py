@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from .effects import validate_effects
 from .errors import ParameterFileError
 
 __all__ = [
@@ -192,8 +193,6 @@ def load_config(path: str | Path | None = None) -> ModelConfig:
     effects = doc.get("effects") or {}
     if not isinstance(effects, dict):
         raise ParameterFileError(f"{src}: 'effects' must be a mapping of effect name: parameters")
-    from .effects import validate_effects  # local import: effects imports params
-
     try:
         validate_effects(effects)
     except ParameterFileError as exc:

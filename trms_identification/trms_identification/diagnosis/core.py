@@ -1,0 +1,197 @@
+"""The diagnosis of one record (:func:`diagnose`): the windows, the search, the final refit, the
+findings and the verdict; docs/diagnosis.md describes the method."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from trms_identification.datasets import Dataset
+from trms_sim.effects import Effect
+from trms_sim.params import ModelParams, default_params
+
+from .candidates import candidates, excited_rotors, parameter_groups
+from .findings import Finding, effect_findings, group_findings, note_admission
+from .selection import final_refit, left, polish, search
+from .statistics import change_point, noise_level, paired_test
+from .windows import OUTPUTS, Windows, fits, rms
+
+__all__ = ["Verdict", "Diagnosis", "diagnose", "SECOND_PATH_NOISE", "SECOND_PATH_SHARE"]
+
+#: ``explained``: at least one cause accepted; ``none``: nothing accepted and the nominal model within the noise;
+#: ``unexplained``: nothing accepted, the error above the noise; ``not_identifiable``: too short, or no rotor excited.
+Verdict = Literal["explained", "none", "unexplained", "not_identifiable"]
+
+#: The search runs again without its first choice when the selected model leaves more than this (times
+#: ``stop_factor`` times the noise) and more than ``SECOND_PATH_SHARE`` of the nominal model's validation cost.
+SECOND_PATH_NOISE = 1.5
+SECOND_PATH_SHARE = 0.03
+
+
+@dataclass
+class Diagnosis:
+    """Everything :func:`diagnose` found."""
+
+    verdict: Verdict
+    findings: list[Finding]
+    fit_nominal: dict[str, float]
+    fit_extended: dict[str, float]
+    scheme: str
+    split: str
+    tested: list[dict[str, Any]] = field(default_factory=list)
+    reason: str = ""
+    noise_rad: dict[str, float] = field(default_factory=dict)
+    rms_nominal_rad: dict[str, float] = field(default_factory=dict)
+    departures: list[dict[str, Any]] = field(default_factory=list)
+    elapsed_s: float = 0.0
+    effects: list[Effect] = field(default_factory=list, repr=False)
+    series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # t, measured, nominal, extended (validation windows)
+    params: ModelParams | None = None  # the corrected parameters (the given ones where no group was accepted)
+    dropped: list[str] = field(default_factory=list)  # groups not significantly off, effects within their limits, at the final refit
+    change: dict[str, Any] | None = None  # where the nominal model's error changes within the record (see change_point)
+
+
+def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float = 5.0, alpha: float = 0.05,
+             min_gain: float = 0.10, max_effects: int = 2, max_groups: int = 5, noise_factor: float = 5.0, stop_factor: float = 2.0,
+             parameters: bool = True, lock_pitch: bool = False, lock_yaw: bool = False, progress: bool = False) -> Diagnosis:
+    """Diagnose a record against the nominal model: which effects of the vocabulary and, with
+    ``parameters``, which wrong parameter groups explain where the model departs from the data.
+
+    Parameters
+    ----------
+    ds
+        The record (:func:`trms_identification.datasets.load` of a bag or CSV), in model conventions.
+    params
+        The nominal model's parameters (default: the Feedback 33-220 set, or a calibrated set).
+    window_s
+        Length of the windows each re-initialised from the measured state, s.
+    alpha, min_gain
+        A candidate is accepted when the paired test over validation windows gives p < ``alpha`` and it
+        removes at least ``min_gain`` of the error of the model so far.
+    max_effects, max_groups
+        At most this many effects and parameter groups are selected.
+    noise_factor, stop_factor
+        The nominal model is ``none`` within ``noise_factor`` times the noise; selection stops within
+        ``stop_factor`` times the noise.
+
+    Returns
+    -------
+    Diagnosis
+        The verdict, the findings (ordered by gain), the fits, every candidate tested and the corrected
+        parameters with the accepted effects (``params``, ``effects``: the extended model).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from trms_identification.datasets import from_columns
+    >>> from trms_sim import simulate
+    >>> from trms_sim.effects import DeadZone
+    >>> rng = np.random.default_rng(1)
+    >>> u = np.column_stack([np.repeat(rng.uniform(-0.7, 1.8, 60), 100), np.repeat(rng.uniform(-1.4, 1.4, 60), 100)])
+    >>> tr = simulate(u, 0.01, effects=[DeadZone("main", 0.3)], substeps=2)
+    >>> ds = from_columns("example", {"t": tr.t[:-1], "u_main": u[:, 0], "u_tail": u[:, 1],
+    ...                               "pitch": tr.pitch[:-1] + rng.normal(0, 1e-3, 6000), "yaw": tr.yaw[:-1] + rng.normal(0, 1e-3, 6000)})
+    >>> d = diagnose(ds, parameters=False)
+    >>> d.verdict, [(f.effect, f.channel) for f in d.findings]
+    ('explained', [('dead_zone', 'main')])
+    """
+    started = time.monotonic()
+    params = params or default_params()
+    scheme = f"windows of {window_s:g} s re-initialised from the measured state (angles, rates; rotor states from the input)"
+    win = Windows(ds, params, window_s, lock_pitch, lock_yaw)
+    w = win.starts.size
+    est, val = np.arange(0, w, 2), np.arange(1, w, 2)
+    split = f"{w} windows: even ones ({est.size}) estimate, odd ones ({val.size}) validate"
+    if val.size < 3 or est.size < 3:
+        return Diagnosis(verdict="not_identifiable", findings=[], fit_nominal={}, fit_extended={}, scheme=scheme, split=split,
+                         reason=f"{ds.t[-1] - ds.t[0]:.1f} s of data give {w} windows of {window_s:g} s; at least 6 are needed",
+                         elapsed_s=time.monotonic() - started, params=params)
+    if not excited_rotors(ds):
+        return Diagnosis(verdict="not_identifiable", findings=[], fit_nominal={}, fit_extended={}, scheme=scheme, split=split,
+                         reason="neither rotor's voltage changes: no excitation", elapsed_s=time.monotonic() - started,
+                         params=params)
+    noise = {name: noise_level(ds.y[:, i]) for i, name in enumerate(OUTPUTS)}
+    every = np.arange(w)
+    y_nom = win.simulate([], 1, every)  # every window once (a window's rows are the same alone or in a batch)
+    y_nom_val = y_nom[0][val]
+    fit_nominal = fits(win, y_nom_val, val)
+    rms_nom = dict(zip(OUTPUTS, rms(win, y_nom_val, val)))
+    every_candidate: list[Any] = [*candidates(ds), *(parameter_groups(ds, params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
+                                                     if parameters else [])]
+    options = dict(alpha=alpha, min_gain=min_gain, max_effects=max_effects, max_groups=max_groups, parameters=parameters,
+                   stop_factor=stop_factor, progress=progress)
+    model, tested, first = search(win, every_candidate, est, val, noise, y_nom_val, params, **options)
+    polished = polish(model, est)  # judged with everything refitted together; the final refit starts from the selection's values
+    left_noise, share = left(polished, win, val, noise, y_nom_val) if first is not None else (0.0, 0.0)
+    path = 1  # the search path whose model is kept
+    if left_noise > SECOND_PATH_NOISE * stop_factor and share > SECOND_PATH_SHARE:
+        # greedy selection can take a first step that an account of two terms beats by far (a cross reaction's
+        # lead-lag for a faster tail rotor with a thrust drift): with the error still above the noise and a
+        # sizeable share of the nominal model's left unexplained, the search again without its first choice; that
+        # path is kept when it explains the validation windows better (paired test, and by at least min_gain for
+        # each term more). A right account can leave the error far above the noise (a loop that saturates, a
+        # beam that loops over: what no candidate models), but it leaves a small share of the nominal error.
+        if progress:
+            print(f"  {model.names} leave {left_noise:.3g} times the noise and {100 * share:.2g} % of the nominal cost: "
+                  f"the search again without {first}", flush=True)
+        alt, tested_alt, _ = search(win, every_candidate, est, val, noise, y_nom_val, params, exclude=frozenset({first}), **options)
+        alt = polish(alt, est)
+        c_m, c_a = (win.costs((m.y(val) if m.size else y_nom_val)[None], val)[0] for m in (polished, alt))
+        d = c_m - c_a
+        extra = max(1, alt.size - model.size)  # each term more pays its min_gain
+        better = alt.size > 0 and paired_test(d)[1] < alpha and c_a.sum() <= (1.0 - min_gain) ** extra * c_m.sum()
+        for t in tested_alt:
+            t["path"] = 2
+        tested += tested_alt
+        if progress:
+            print(f"  second path {alt.names}: "
+                  f"{'kept' if better else 'not kept'} (validation cost {c_a.sum():.4g} against {c_m.sum():.4g})", flush=True)
+        if better:
+            model, path = alt, 2
+    model, cov, dropped = final_refit(model, np.arange(w), alpha)
+    effects = model.effect_list
+    y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
+    fit_extended = fits(win, y_ext_val, val)
+    findings = [*effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
+                *group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
+    note_admission(findings, tested, path, alpha)
+    findings.sort(key=lambda f: -max(f.gain.values()))
+    verdict: Verdict
+    if findings:
+        verdict = "explained"
+    else:
+        within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
+        verdict = "none" if within else "unexplained"
+    departures = _departures(win, y_nom_val, val, noise)
+    rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
+    change = change_point(win.costs(y_nom, every)[0], ds.t[win.idx[:, 0]], ds.t[win.idx[:, -1]], rms_w)
+    series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
+              "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
+    return Diagnosis(verdict=verdict, findings=findings, fit_nominal={k: round(v, 2) for k, v in fit_nominal.items()},
+                     fit_extended={k: round(v, 2) for k, v in fit_extended.items()}, scheme=scheme, split=split, tested=tested,
+                     noise_rad=noise, rms_nominal_rad=rms_nom, departures=departures, elapsed_s=time.monotonic() - started,
+                     effects=effects, series=series, params=model.params(), dropped=dropped, change=change)
+
+
+def _departures(win: Windows, y_nom: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[dict[str, Any]]:
+    """Where the nominal model departs most: the worst validation windows with their operating region."""
+    out = []
+    for k, w in enumerate(windows):
+        sel = win.idx[w]
+        rms_w = rms(win, y_nom[k:k + 1], windows[k:k + 1])
+        for i, name in enumerate(OUTPUTS):
+            u = win.ds.u[sel]
+            region = []
+            if np.any(u[:, 0] < -0.05) or np.any(u[:, 1] < -0.05):
+                region.append("backward rotation")
+            if np.mean(np.abs(u) < 0.5) > 0.5:
+                region.append("small voltages")
+            if np.max(np.abs(win.ds.y[sel, 1])) > 1.0:
+                region.append("large yaw")
+            out.append({"output": name, "from_s": round(float(win.ds.t[sel[0]]), 2), "to_s": round(float(win.ds.t[sel[-1]]), 2),
+                        "rms_rad": round(rms_w[i], 5), "noise_rad": round(noise[name], 5), "region": ", ".join(region) or "nominal range"})
+    out.sort(key=lambda r: -r["rms_rad"] / max(r["noise_rad"], 1e-4))
+    return out[:8]

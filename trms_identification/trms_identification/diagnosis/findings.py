@@ -1,0 +1,156 @@
+"""Findings: each accepted effect or parameter group with its parameters, its gain on the validation
+windows and the evidence in words."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from trms_sim.effects import DeadZone
+from trms_sim.params import PARAMETER_UNITS
+
+from .candidates import PARAMETER_BOUND_LOG, ParameterGroup
+from .model import SelectedModel
+from .statistics import ci95, paired_test, wald_p
+from .windows import OUTPUTS, Windows, fits
+
+__all__ = ["Finding", "DEAD_ZONE_MIN_INSIDE", "effect_findings", "group_findings", "note_admission"]
+
+#: Share of the samples inside a dead zone below which its finding says the data shows only its voltage offset.
+DEAD_ZONE_MIN_INSIDE = 0.01
+
+
+@dataclass
+class Finding:
+    """An accepted effect, parameter group or term."""
+
+    effect: str
+    channel: str
+    parameters: dict[str, dict[str, Any]]  # name -> {"value": v, "unit": u}
+    gain: dict[str, float]  # validation fit points per output, against the model without it
+    evidence: str
+    p_value: float
+    group: str = ""  # the parameter group(s) of a ``parameter`` finding
+    at_bound: list[str] = field(default_factory=list)  # its parameters whose factor ended at the search's bound
+
+
+def _gain(model_y_wo: np.ndarray, win: Windows, val: np.ndarray, y_ext: np.ndarray,
+          fit_ext: dict[str, float]) -> tuple[dict[str, float], float, int]:
+    """Fit points per output the extended model gains over one without the finding, the paired test's p and the
+    number of validation windows it predicts better."""
+    fit_wo = fits(win, model_y_wo, val)
+    cost_wo = win.costs(model_y_wo[None], val)[0]
+    cost_w = win.costs(y_ext[None], val)[0]
+    _, p_val = paired_test(cost_wo - cost_w)
+    return {o: round(fit_ext[o] - fit_wo[o], 2) for o in OUTPUTS}, p_val, int(np.sum(cost_wo > cost_w))
+
+
+def _inside_share(win: Windows, rotor: int, threshold_v: float) -> float:
+    """Share of the windows' samples with the voltage of rotor column ``rotor`` (a dead zone's ``i``) below
+    ``threshold_v`` (V) in size: where a dead zone shows as a dead zone; above it throughout, it acts as a
+    voltage offset."""
+    return float(np.mean(np.abs(win.u[win.idx][..., rotor]) < threshold_v))
+
+
+def effect_findings(model: SelectedModel, val: np.ndarray, y_ext: np.ndarray, fit_ext: dict[str, float],
+                    y_nom: np.ndarray) -> list[Finding]:
+    """One finding per accepted effect."""
+    out = []
+    win = model.win0
+    for sel in model.effects:
+        cand, p, eff = sel.cand, sel.params, sel.effect
+        m = model.copy()
+        m.effects = [s for s in m.effects if s.effect is not eff]
+        y_wo = m.y(val) if (m.effects or m.groups) else y_nom
+        gain, p_val, better_in = _gain(y_wo, win, val, y_ext, fit_ext)
+        better = max(gain, key=gain.get)
+        pars = {k: {"value": round(v, 6), "unit": cand.specs[k].unit} for k, v in p.items()}
+        text = (f"{cand.effect} on {cand.channel} ({', '.join(f'{k} = {v:.4g}' for k, v in p.items())}) raises the "
+                f"validation fit of {better} by {gain[better]:.1f} points; lower error in "
+                f"{better_in} of {val.size} validation windows (p = {p_val:.1g})")
+        if isinstance(eff, DeadZone) and (inside := _inside_share(win, eff.i, p["threshold_v"])) < DEAD_ZONE_MIN_INSIDE:
+            text += (f"; the {cand.channel} voltage is inside the dead zone in {100 * inside:.2g} % of the samples: the data "
+                     f"shows only a voltage offset of {p['threshold_v']:.3g} V (less thrust at the voltages it has), not a threshold; "
+                     "a thrust curve that differs at these voltages, or at a single hover a heavier beam, can look the same")
+        out.append(Finding(cand.effect, cand.channel, pars, gain, text, p_val))
+    return out
+
+
+def group_findings(model: SelectedModel, cov: np.ndarray, val: np.ndarray, y_ext: np.ndarray, fit_ext: dict[str, float],
+                   y_nom: np.ndarray, alpha: float) -> list[Finding]:
+    """One finding per accepted group; groups whose factors the data cannot tell apart (correlation of
+    the estimates above 0.9) are one finding that says so."""
+    if not model.groups:
+        return []
+    index, j = {}, 0
+    for g in model.groups:
+        index[g.name] = list(range(j, j + len(g.free)))
+        j += len(g.free)
+    sd = np.sqrt(np.maximum(np.diag(cov), 1e-30))
+    corr = cov / np.outer(sd, sd)
+    x = model.x
+
+    def alone(g: ParameterGroup) -> bool:  # the group's own factors off the nominal ones, whatever the others are
+        i = index[g.name]
+        return wald_p(x[i], cov[np.ix_(i, i)]) < alpha
+
+    def confused(a: ParameterGroup, b: ParameterGroup) -> bool:
+        return np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])])) > 0.9 and not (alone(a) and alone(b))
+
+    clusters: list[list[ParameterGroup]] = []
+    for g in model.groups:
+        home = next((c for c in clusters if any(confused(g, o) for o in c)), None)
+        if home is None:
+            clusters.append([g])
+        else:
+            home.append(g)
+    base = model.win0.params.as_dict()
+    out = []
+    for cluster in clusters:
+        m = model.at_nominal(cluster)
+        m.groups = [g for g in m.groups if g not in cluster]
+        y_wo = m.y(val) if (m.effects or m.groups) else y_nom
+        gain, p_val, better_in = _gain(y_wo, model.win0, val, y_ext, fit_ext)
+        pars, edge = {}, []
+        for g in cluster:
+            for i, tup in zip(index[g.name], g.free):
+                for n in tup:
+                    ci = ci95(base[n], x[i], sd[i])
+                    pars[n] = {"value": float(f"{base[n] * math.exp(x[i]):.6g}"), "nominal": base[n],
+                               "ci95": [float(f"{v:.6g}") for v in ci] if ci else None, "unit": PARAMETER_UNITS[n]}
+                    if abs(x[i]) > 0.99 * PARAMETER_BOUND_LOG:
+                        edge.append(n)
+        better = max(gain, key=gain.get)
+        change = ", ".join(f"{n} {v['value']:.4g} (nominal {v['nominal']:.4g}, 95 % "
+                           + (f"{v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v["ci95"] else "not bounded by the data)")
+                           for n, v in pars.items())
+        what = " and ".join(g.name.replace("_", " ") for g in cluster)
+        text = f"{what}: {change} raises the validation fit of {better} by {gain[better]:.1f} points; lower error in " \
+               f"{better_in} of {val.size} validation windows (p = {p_val:.1g})"
+        if edge:
+            text += (f"; {', '.join(edge)} ended at the search's bound (x/÷ {math.exp(PARAMETER_BOUND_LOG):g} of the nominal value): "
+                     "the kind of change is indicated, the value is not a physical estimate")
+        if len(cluster) > 1:
+            r = max(float(np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])]))) for a in cluster for b in cluster if a is not b)
+            text += f"; the data cannot tell these groups apart (correlation of the estimates {r:.2f}): one finding"
+        out.append(Finding("parameter", cluster[0].channel, pars, gain, text, p_val, group="+".join(g.name for g in cluster),
+                           at_bound=edge))
+    return out
+
+
+def note_admission(findings: list[Finding], tested: list[dict[str, Any]], path: int, alpha: float) -> None:
+    """Say in a finding's evidence when it was accepted by the test over both folds: its validation windows
+    alone (a short record: three windows cannot go below p = 0.125) do not pass, which the p of the evidence,
+    taken after the final refit, would leave unexplained."""
+    for f in findings:
+        if f.p_value < alpha:
+            continue
+        keys = {f"parameter:{g}" for g in f.group.split("+")} if f.effect == "parameter" else {f"{f.effect}:{f.channel}"}
+        p = [t["p_value"] for t in tested if t.get("path", 1) == path and t["folds"] == 2 and t["p_value"] < alpha
+             and (f"parameter:{t['group']}" if t["effect"] == "parameter" else f"{t['effect']}:{t['channel']}") in keys]
+        if p:
+            f.evidence += (f"; accepted by the test over both folds (fitted on either half of the windows, judged on "
+                           f"the other: p = {min(p):.2g})")

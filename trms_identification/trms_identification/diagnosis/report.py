@@ -1,0 +1,169 @@
+"""A diagnosis written out: ``report.json``, ``report.md``, PNG plots and ``extended.yaml`` (the
+nominal parameter file with the corrected parameters and the accepted effects, for the simulator
+node, the batch simulation and the tuner)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from trms_identification.datasets import Dataset, DatasetError
+from trms_sim.effects import effects_spec
+from trms_sim.params import ModelConfig, dump_config
+
+from .core import Diagnosis
+from .windows import OUTPUTS
+
+__all__ = ["check_inputs", "report_dict", "write_report", "change_text", "parameters_text"]
+
+U_LIMIT_V = 2.5
+
+
+def check_inputs(ds: Dataset, scale: float, limit_v: float | None = None) -> Dataset:
+    """The dataset with voltages clipped to the rig's ``limit_v`` (its amplifier) and times ``scale``;
+    a :class:`DatasetError` if they leave [-2.5, 2.5] V."""
+    u = (ds.u if limit_v is None else np.clip(ds.u, -limit_v, limit_v)) * scale
+    over = np.abs(u) > U_LIMIT_V + 1e-6
+    if np.any(over):
+        k = int(np.argmax(np.any(over, axis=1)))
+        col = "u_main" if over[k, 0] else "u_tail"
+        raise DatasetError(f"{ds.report.source}: {col} = {ds.u[k, 0 if col == 'u_main' else 1]:.4g} V at t = {ds.t[k]:.3f} s is outside "
+                           f"the model's range [-2.5, 2.5] V (after x {scale:g}); give --input-scale (model volts per measured volt)")
+    return Dataset(ds.t, u, ds.y, ds.extras, ds.dt, ds.report)
+
+
+def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What ``report.json`` holds."""
+    out = {
+        "source": source,
+        "verdict": d.verdict,
+        "findings": [{k: v for k, v in asdict(f).items() if k not in ("group", "at_bound") or v} for f in d.findings],
+        "fit": {"nominal": d.fit_nominal, "extended": d.fit_extended},
+        "simulation_scheme": d.scheme,
+        "data_split": d.split,
+        "noise_rad": {k: round(v, 6) for k, v in d.noise_rad.items()},
+        "nominal_validation_rms_rad": {k: round(v, 6) for k, v in d.rms_nominal_rad.items()},
+        "departures": d.departures,
+        "tested": d.tested,
+        "dropped_at_final_refit": d.dropped,
+        "change_point": d.change,
+        "elapsed_s": round(d.elapsed_s, 2),
+    }
+    if d.reason:
+        out["reason"] = d.reason
+    out.update(extra or {})
+    return out
+
+
+def _plots(d: Diagnosis, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from trms_sim.figures import save_figure
+
+    s = d.series
+    if not s:
+        return []
+    names = []
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for i, (ax, o) in enumerate(zip(axes, OUTPUTS)):
+        ax.plot(s["t"], s["measured"][:, i], ".", markersize=1.5, color="black", label="measured")
+        ax.plot(s["t"], s["nominal"][:, i], ".", markersize=1, label=f"nominal ({d.fit_nominal.get(o, float('nan')):.1f} %)")
+        ax.plot(s["t"], s["extended"][:, i], ".", markersize=1, label=f"extended ({d.fit_extended.get(o, float('nan')):.1f} %)")
+        ax.set_ylabel(f"{o} [rad]")
+        ax.legend(loc="best", fontsize=8, markerscale=6)
+    axes[1].set_xlabel("time [s] (validation windows, each simulated from the measured state)")
+    names.append(save_figure(fig, list(axes), f"Diagnosis: {d.verdict}", out / "outputs.png").name)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6))
+    for i, o in enumerate(OUTPUTS):
+        for label, key in (("nominal", "nominal"), ("extended", "extended")):
+            r = s["measured"][:, i] - s[key][:, i]
+            axes[i, 0].plot(s["t"], r, ".", markersize=1, label=label)
+            axes[i, 1].plot(s["u"][:, 0], r, ".", markersize=1, label=label)
+            axes[i, 2].plot(s["u"][:, 1], r, ".", markersize=1, label=label)
+        axes[i, 0].set_xlabel("time [s]")
+        axes[i, 1].set_xlabel("main rotor voltage [V]")
+        axes[i, 2].set_xlabel("tail rotor voltage [V]")
+        for ax in axes[i]:
+            ax.set_ylabel(f"{o} residual [rad]")
+            ax.legend(loc="best", fontsize=7, markerscale=6)
+    names.append(save_figure(fig, list(axes.ravel()), "Residuals (measured - model) against time and inputs", out / "residuals.png").name)
+    return names
+
+
+def parameters_text(parameters: dict[str, dict[str, Any]], at_bound: list[str] | tuple[str, ...] = ()) -> str:
+    """A finding's parameters in one line: value and unit, and for a wrong parameter its nominal value and 95 % interval."""
+    return ", ".join(f"{k} = {v['value']:.4g} {v['unit']}"
+                     + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v.get("ci95") else "")
+                     + (" [at the search's bound: not a physical estimate]" if k in at_bound else "")
+                     for k, v in parameters.items())
+
+
+def change_text(c: dict[str, Any]) -> str:
+    """The sentence that says where the nominal model's error changes within the record (``change_point``)."""
+    side = "from then on" if c["error"] == "rises" else "before it"
+    other = "before it" if c["error"] == "rises" else "from then on"
+    return (f"the nominal model's error changes at about {c['at_s']:g} s: every window {side} costs at least "
+            f"{c['cost_ratio']:g} times more than every window {other} ({c['windows_before']} windows before, "
+            f"{c['windows_after']} after). If the rig was changed then (a mass put on, a brake applied), one set of "
+            f"parameters and effects for both parts is a compromise: diagnose each part (--to {c['last_window_before_s'][0]:g}, "
+            f"--from {c['at_s']:g})")
+
+
+def _markdown(rep: dict[str, Any]) -> str:
+    lines = [f"# Diagnosis of {rep['source']}", "", f"**Verdict: {rep['verdict']}**" + (f" ({rep['reason']})" if rep.get("reason") else ""),
+             "", f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
+    if "calibration" in rep:
+        c = rep["calibration"]
+        lines += ["## Calibration of the nominal model", "", f"{c['method']}: **{c['status']}** ({c['message']}). "
+                  f"Validation fit before {c['fit_before']}, after {c['fit_after']}.", "",
+                  "| parameter | nominal | calibrated | 95 % interval | at a bound |", "|---|---|---|---|---|"]
+        lines += [f"| {k} | {v['nominal']:.4g} | {v['calibrated']:.4g} | "
+                  + (f"{v['ci95'][0]:.4g} .. {v['ci95'][1]:.4g}" if v.get("ci95") else "-") + f" | {'yes' if v['at_bound'] else ''} |"
+                  for k, v in c["parameters"].items()] + [""]
+    if "pure_simulation_rms_rad" in rep:
+        ps = rep["pure_simulation_rms_rad"]
+        lines += ["## One simulation over the whole record (no windows)", "", "| model | pitch RMS rad | yaw RMS rad |", "|---|---|---|"]
+        lines += [f"| {k} | {v['pitch']:.4g} | {v['yaw']:.4g} |" for k, v in ps.items()] + [""]
+    if rep["fit"]["nominal"]:
+        lines += ["## Fit (validation, MATLAB compare, %)", "", "| output | nominal | extended |", "|---|---|---|"]
+        lines += [f"| {o} | {rep['fit']['nominal'][o]:.2f} | {rep['fit']['extended'][o]:.2f} |" for o in rep["fit"]["nominal"]] + [""]
+    if rep["findings"]:
+        lines += ["## Findings (by gain)", "", "| effect | channel | parameters | gain (fit points) | evidence |", "|---|---|---|---|---|"]
+        for f in rep["findings"]:
+            pars = parameters_text(f["parameters"], f.get("at_bound", []))
+            gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
+            lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
+        lines.append("")
+    if rep.get("change_point"):
+        lines += ["## A change within the record", "", change_text(rep["change_point"]) + ".", ""]
+    if rep["departures"]:
+        lines += ["## Where the nominal model departs most (validation windows)", "",
+                  "| output | from s | to s | RMS rad | noise rad | region |", "|---|---|---|---|---|---|"]
+        lines += [f"| {r['output']} | {r['from_s']} | {r['to_s']} | {r['rms_rad']} | {r['noise_rad']} | {r['region']} |"
+                  for r in rep["departures"]] + [""]
+    lines += [f"![{p}]({p})" for p in rep.get("plots", [])]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(d: Diagnosis, out: Path, source: str, base: ModelConfig, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write report.json, report.md, the plots and extended.yaml; returns the report."""
+    out.mkdir(parents=True, exist_ok=True)
+    rep = report_dict(d, source, extra)
+    rep["plots"] = _plots(d, out)
+    if d.effects or (d.params is not None and d.params != base.params):
+        spec = dict(base.effects)
+        spec.update(effects_spec(d.effects))
+        ext = ModelConfig(params=d.params or base.params, effects=spec, name=f"{base.name or 'model'}_extended",
+                          source=str(out / "extended.yaml"))
+        dump_config(ext, out / "extended.yaml")
+        rep["extended_parameter_file"] = str(out / "extended.yaml")
+    (out / "report.json").write_text(json.dumps(rep, indent=2, default=float))
+    (out / "report.md").write_text(_markdown(rep))
+    return rep

@@ -1,0 +1,320 @@
+"""Selection: which candidates enter the model, which leave it, and what replaces them.
+
+Forward selection takes, round by round, the candidate that lowers the validation windows' error the
+most and passes the paired test over windows (:func:`search`); backward elimination takes out what the
+others explain as well (:func:`eliminate`); a same-axis group replaces an accepted item when it is
+simpler and as good, or as simple and better (:func:`swap`); at the end everything selected is refitted
+together on every window (:func:`final_refit`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from trms_sim.params import ModelParams
+
+from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
+from .fitting import covariance, fit_grid
+from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without
+from .statistics import paired_test, wald_p
+from .windows import OUTPUTS, Windows, rms
+
+__all__ = ["Trial", "search", "polish", "left", "swap", "eliminate", "final_refit"]
+
+
+@dataclass
+class Trial:
+    """One candidate tried in a round of forward selection."""
+
+    cand: ParameterGroup | Candidate
+    model: SelectedModel | None  # the model with the candidate (a group, or an effect fitted jointly with its rotor's groups)
+    effect: Any  # the fitted effect, when it joins the model as it stands (``model`` is None)
+    params: dict[str, float]  # its fitted parameters (a group's: the spec parameters' values)
+    relative_gain: float  # the share of the model so far's validation cost it removes
+    p_value: float
+    beyond: bool  # beyond the detection limit
+    val_cost: np.ndarray  # (validation windows,) its cost per window
+    diff: np.ndarray  # the model so far's cost minus its, per validation window
+    record: dict[str, Any]  # the entry of the diagnosis's ``tested`` list
+
+    def passes(self, alpha: float, min_gain: float) -> bool:
+        return self.p_value < alpha and self.relative_gain >= min_gain and self.beyond
+
+
+def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
+           y_nom_val: np.ndarray, params: ModelParams, *, alpha: float, min_gain: float, max_effects: int, max_groups: int,
+           parameters: bool, stop_factor: float, progress: bool, exclude: frozenset[str] = frozenset()
+           ) -> tuple[SelectedModel, list[dict[str, Any]], str | None]:
+    """Forward selection (the best candidate of each round that passes the validation test), then backward
+    elimination and same-axis replacement: the selected model, every candidate tested, and the key of the
+    first one accepted. Candidates in ``exclude`` are not tried."""
+    cost_nom_val = win.costs(y_nom_val[None], val)[0]
+    pool = [c for c in every_candidate if c.key not in exclude]
+    first = None
+    model = SelectedModel(win)
+    tested: list[dict[str, Any]] = []
+    current_val_cost = cost_nom_val
+    for _round in range(max_effects + (max_groups if parameters else 0)):
+        # stop when what is left is noise (before the first round too: then there is nothing to explain)
+        y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
+        if all(r <= stop_factor * noise[o] for r, o in zip(rms(win, y_cur, val), OUTPUTS)):
+            break
+        trials: list[Trial] = []
+        base = model.effect_list
+        taken = {c.key for c in model.items}
+        taken |= {s.cand.effect for s in model.effects if s.cand.effect in ("yaw_cable", "yaw_stopper")}
+        cur_win = model.window()
+        cur_est_cost = None  # the model so far on the estimation windows (for a second fold, when one is needed)
+        for cand in pool:
+            if cand.key in taken or cand.effect in taken:
+                continue
+            effect = trial_model = None
+            if isinstance(cand, ParameterGroup):
+                if len(model.groups) >= max_groups:
+                    continue
+                trial_model, fit = with_candidate(model, cand, est)
+                own = fit.x[len(model.free):]
+                yv = trial_model.y(val)
+                cov = covariance(fit, est.size)[len(model.free):, len(model.free):]
+                beyond = bool(np.max(np.abs(own)) > PARAMETER_DETECTION_LOG and wald_p(own, cov) < alpha)
+                p = {n: float(params.as_dict()[n] * math.exp(v)) for names, v in zip(cand.free, own) for n in names}
+            else:
+                if len(model.effects) >= max_effects:
+                    continue
+                trial_model = with_joint_effect(model, cand, est)
+                if trial_model is None:
+                    p, _ = fit_grid(cur_win, cand, base, est)
+                    effect = cand.build(p)
+                    yv = cur_win.simulate([*base, effect], 1, val)[0]
+                else:
+                    p = trial_model.effects[-1].params
+                    yv = trial_model.y(val)
+                beyond = cand.beyond_limits(p)
+            cv = win.costs(yv[None], val)[0]
+            d = current_val_cost - cv
+            rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
+            _, p_val = paired_test(d)
+            record = {"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
+                      **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
+                      "parameters": {k: round(v, 6) for k, v in p.items()}, "relative_gain": round(rel, 4), "p_value": p_val,
+                      "folds": 1}
+            tested.append(record)
+            trials.append(Trial(cand, trial_model, effect, p, rel, p_val, beyond, cv, d, record))
+            if progress:
+                print(f"  round {_round + 1}: {cand.key:28s} gain {100 * rel:6.1f} %  p = {p_val:.2g}", flush=True)
+        # a large gain the validation windows alone cannot vouch for (an effect met in a few windows: a yaw
+        # stop, a reversal): the second fold, fitted on the validation windows and tested on the estimation
+        # ones, and the test over every window, each judged by a fit that did not see it. Only for the
+        # candidates that would win the round (a larger gain than every one that passes), the largest first.
+        best_ok = max((t.relative_gain for t in trials if t.passes(alpha, min_gain)), default=-np.inf)
+        for t in sorted((t for t in trials if t.relative_gain >= min_gain and t.beyond and not t.p_value < alpha
+                         and t.relative_gain > best_ok), key=lambda t: -t.relative_gain):
+            cand = t.cand
+            if cur_est_cost is None:
+                cur_est_cost = model.cost(est)
+            if isinstance(cand, ParameterGroup):
+                ye = with_candidate(model, cand, val)[0].y(est)
+            elif t.model is not None:
+                ye = with_joint_effect(model, cand, val).y(est)
+            else:
+                ye = cur_win.simulate([*base, cand.build(fit_grid(cur_win, cand, base, val)[0])], 1, est)[0]
+            t.p_value = paired_test(np.r_[t.diff, cur_est_cost - win.costs(ye[None], est)[0]])[1]
+            t.record.update(p_value=t.p_value, folds=2)
+            if progress:
+                print(f"  round {_round + 1}: {cand.key:28s} two folds: p = {t.p_value:.2g}", flush=True)
+            if t.p_value < alpha:
+                break
+        ok = [t for t in trials if t.passes(alpha, min_gain)]
+        if not ok:
+            break
+        best = max(ok, key=lambda t: t.relative_gain)
+        cand = best.cand
+        if best.model is not None:  # a group, or an effect fitted jointly with its axis's groups
+            model = best.model
+            cv = best.val_cost if isinstance(cand, ParameterGroup) else model.cost(val)
+        else:
+            model.effects.append(Selected(cand, best.params, best.effect))
+            model.refit_parameters(est, effects=True)  # the grid's value refined, with every group, by least squares
+            cv = model.cost(val)
+        current_val_cost = cv
+        first = first or cand.key
+        # the next round tries every other candidate on top of this one (one that the first effect's
+        # error hid can rank low in this round)
+        pool = [t.cand for t in trials if t.cand is not cand]
+    model = eliminate(model, est, val, alpha, min_gain)
+    if parameters:
+        model = swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
+                     est, val, alpha, min_gain)
+    return model, tested, first
+
+
+def polish(model: SelectedModel, est: np.ndarray) -> SelectedModel:
+    """A copy with everything selected refitted together on ``est`` (each effect's grids given the others, then
+    one least-squares fit of all): the selection's fits were made one term at a time."""
+    m = model.copy()
+    if not m.size:
+        return m
+    m.refit_parameters(est)
+    m.regrid_effects(est)
+    m.refit_parameters(est, effects=True)
+    return m
+
+
+def left(model: SelectedModel, win: Windows, val: np.ndarray, noise: dict[str, float], y_nom_val: np.ndarray) -> tuple[float, float]:
+    """What the model leaves on the validation windows: its RMS error over the data's noise in the output where
+    that is largest, and its cost as a share of the nominal model's."""
+    y = model.y(val)
+    share = float(win.costs(y[None], val)[0].sum() / max(win.costs(y_nom_val[None], val)[0].sum(), 1e-300))
+    return max(r / noise[o] for r, o in zip(rms(win, y, val), OUTPUTS)), share
+
+
+def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> SelectedModel:
+    """Replace an accepted group or effect by a parameter group (or the cross reaction's gain) of the same
+    axis when the replacement, with what it leaves redundant taken out (backward elimination), is
+    simpler and as good on the validation windows (within 2 %, not significantly worse), or as simple and
+    better, or replaces an effect by a group that explains the data as well. An axis's
+    equation scaled as a whole moves the same (a stronger tail rotor is a lighter, less damped yaw with
+    a weaker cross reaction), so forward selection can take a combination of terms for what one wrong
+    group explains: the simpler account wins. An effect is also replaced by two groups of its axis that
+    explain the data at least as well (a pitch encoder's scale error is a thrust gain and a lighter beam at
+    once, which a thrust drift mimics better than either group alone)."""
+    for _ in range(3):
+        cost_w = model.cost(val)
+        cost = float(cost_w.sum())
+        taken = {c.key for c in model.items}
+        best = None
+        for item in model.items:
+            rest = without(model, item, est, refit=False)  # the replacement is fitted from the others' values
+            rest_w = rest.cost(val)
+            is_effect = not isinstance(item, ParameterGroup)
+            singles = []  # the same-axis groups tried in place of an effect, for pairs
+            for cand in pool:
+                if cand.key in taken or axis(cand) != axis(item):
+                    continue
+                trial, _fit = with_candidate(rest, cand, est)
+                c_w = trial.cost(val)
+                if c_w.sum() > 1.1 * cost and any(axis(g) == axis(cand) for g in rest.groups):
+                    # the others' values were fitted with the item (an axis scaled as a whole: the fit can
+                    # stall in the valley between the two accounts): the axis's groups from their nominal values
+                    trial, _fit = with_candidate(rest.at_nominal([g for g in rest.groups if axis(g) == axis(cand)]), cand, est)
+                    c_w = trial.cost(val)
+                if is_effect and isinstance(cand, ParameterGroup):
+                    singles.append((float(c_w.sum()), cand, trial))
+                if c_w.sum() <= 1.1 * cost:
+                    r = _replacement(model, cost_w, trial, c_w, rest_w, is_effect and isinstance(cand, ParameterGroup), 0,
+                                     est, val, alpha, min_gain)
+                    best = r if r is not None and (best is None or r[0] < best[0]) else best
+            if best is not None or not singles:
+                continue
+            # no single group replaces the effect: the two best ones, each with another group of the axis
+            tried = set()
+            for _c, first, t1 in sorted(singles, key=lambda s: s[0])[:2]:
+                for _c2, cand, _t in singles:
+                    if cand is first or frozenset((first.key, cand.key)) in tried:
+                        continue
+                    tried.add(frozenset((first.key, cand.key)))
+                    trial, _fit = with_candidate(t1, cand, est)
+                    c_w = trial.cost(val)
+                    if c_w.sum() <= cost:
+                        r = _replacement(model, cost_w, trial, c_w, rest_w, True, 1, est, val, alpha, min_gain)
+                        best = r if r is not None and (best is None or r[0] < best[0]) else best
+        if best is None:
+            break
+        model = best[1]
+    return model
+
+
+def _replacement(model: SelectedModel, cost_w: np.ndarray, trial: SelectedModel, c_w: np.ndarray, rest_w: np.ndarray,
+                 replaces_effect: bool, extra: int, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float
+                 ) -> tuple[tuple[int, float], SelectedModel] | None:
+    """``trial`` (validation costs ``c_w``) as a replacement of one item of ``model`` (``cost_w``; ``rest_w``: the
+    model without the item), with what it leaves redundant taken out, and its rank (size, cost); None when it
+    is not simpler and as good, nor as simple and better (``extra``: the groups it may add for an effect)."""
+    cost = float(cost_w.sum())
+    # the replacement must pass the test any candidate passes, against the model without the item
+    # (a change that is not significant on its own does not replace one that is)
+    d_r = rest_w - c_w
+    if not (paired_test(d_r)[1] < alpha and d_r.sum() >= min_gain * max(rest_w.sum(), 1e-12)):
+        return None
+    if model.size > 1 or extra:  # what the replacement leaves redundant goes
+        trial = eliminate(trial, est, val, alpha, min_gain)
+        c_w = trial.cost(val)
+    _, p_worse = paired_test(c_w - cost_w)
+    as_good = c_w.sum() <= 1.02 * cost and not p_worse < alpha  # explains the data as well (within 2 %)
+    if extra:  # groups in place of an effect: only when they explain the data at least as well
+        ok = replaces_effect and trial.size <= model.size + extra and c_w.sum() <= cost and not p_worse < alpha
+    else:  # simpler and as good; or an effect that a parameter change explains as well (then it is not named)
+        simpler = as_good and (trial.size < model.size or (trial.size == model.size and replaces_effect))
+        ok = simpler or (trial.size <= model.size and c_w.sum() < 0.99 * cost)
+    return ((trial.size, float(c_w.sum())), trial) if ok else None
+
+
+def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> SelectedModel:
+    """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
+    well is taken out; the weakest first, until every one left is needed. With too few validation windows
+    for their test to pass whatever the data (four or fewer: p >= 0.0625), a term is needed when it passes
+    over both folds, the test it was accepted by (else every term but one would go)."""
+    too_few = 0.5 ** val.size >= alpha
+    while model.size > 1:
+        cost = model.cost(val)
+        worst = None
+        on_val = None  # everything fitted on the validation windows, for a second fold
+        for item in model.items:
+            m = without(model, item, est)
+            d = m.cost(val) - cost
+            rel = float(d.sum() / max(cost.sum(), 1e-12))
+            _, p_val = paired_test(d)
+            if too_few and not p_val < alpha and rel >= min_gain:
+                if on_val is None:
+                    on_val = polish(model, val)
+                d_est = m.cost(est) - on_val.cost(est)
+                p_val = paired_test(np.r_[d, d_est])[1]
+            if not (p_val < alpha and rel >= min_gain) and (worst is None or rel < worst[0]):
+                worst = (rel, m)
+        if worst is None:
+            break
+        model = worst[1]
+    return model
+
+
+def final_refit(model: SelectedModel, every: np.ndarray, alpha: float) -> tuple[SelectedModel, np.ndarray, list[str]]:
+    """Everything selected refitted together on every window (each effect's parameters by its grids,
+    then the groups' factors and the effects' continuous parameters in one least-squares fit); an effect
+    refitted to within its detection limit is dropped, and so is a group whose factors are not
+    significantly off the nominal values (window-clustered Wald test); the rest refitted."""
+    dropped: list[str] = []
+    cov = np.zeros((0, 0))
+    while True:
+        model.refit_parameters(every)
+        model.regrid_effects(every)  # the grids first (whole-sample delays have no gradient)
+        fit = model.refit_parameters(every, effects=True)
+        weak = [s.cand.key for s in model.effects if not s.cand.beyond_limits(s.params)]
+        if weak:  # refitted to within its detection limit: no effect after all
+            dropped += weak
+            model.effects = [s for s in model.effects if s.cand.beyond_limits(s.params)]
+            continue
+        if not model.groups:
+            break
+        cov = covariance(fit, every.size)
+        keep, j = [], 0
+        for g in model.groups:
+            k = len(g.free)
+            sl = slice(j, j + k)
+            j += k
+            x = fit.x[sl]
+            if np.max(np.abs(x)) > PARAMETER_DETECTION_LOG and wald_p(x, cov[sl, sl]) < alpha:
+                keep.append(g)
+            else:
+                dropped.append(g.name)
+        if len(keep) == len(model.groups):
+            break
+        model.groups = keep
+        model.logf = {n: v for n, v in model.logf.items() if any(n in names for g in keep for names in g.free)}
+        cov = np.zeros((0, 0))
+        if not keep and not model.effects:
+            break
+    return model, cov, dropped

@@ -1,0 +1,207 @@
+"""The windowed simulation of a record: windows re-initialised from the measured state.
+
+The record is cut into windows of ``window_s``; each window is simulated from the measured pitch,
+yaw and their rates (the record's rate columns, or a Savitzky-Golay derivative), with the rotor
+states given by the rotor dynamics (linear in the input the rotors see) integrated exactly over the
+whole record. A single open-loop replay of a long record is meaningless (yaw integrates, pitch is
+lightly damped); windows keep every stretch informative and make the windows the independent units
+of the statistics.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from trms_identification.datasets import Dataset
+from trms_sim import simulate_batch
+from trms_sim.effects import Effect, SensorOffset, ThrustDrift
+from trms_sim.model import clip_voltage
+from trms_sim.params import ModelParams
+
+__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms"]
+
+OUTPUTS = ("pitch", "yaw")
+#: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
+ROTOR_KEYS = ("k1", "T11", "T10", "k2", "T21", "T20", "Tp")
+
+
+class Windows:
+    """The windowed simulation of one dataset at one parameter set (see the module docstring)."""
+
+    def __init__(self, ds: Dataset, params: ModelParams, window_s: float, lock_pitch: bool, lock_yaw: bool,
+                 starts: np.ndarray | None = None, length: int | None = None) -> None:
+        self.ds, self.params, self.lock_pitch, self.lock_yaw = ds, params, lock_pitch, lock_yaw
+        self.L = max(10, round(window_s / ds.dt)) if length is None else int(length)
+        n = ds.t.size
+        # the rotor states at the record's start are unknown (taken as the steady state of its first
+        # voltages): leave out three of the slowest rotor/filter time constants
+        burn = round(min(3.0 * max(params.T11 / params.T10, params.T21 / params.T20, params.Tp), 10.0) / ds.dt)
+        if np.ptp(ds.u[:burn + 1], axis=0).max() == 0.0 and np.ptp(ds.y[:burn + 1], axis=0).max() < 0.01:
+            burn = 0  # a record that starts with the rig held at rest: its rotor states are known
+        self.starts = np.arange(burn, n - self.L - 1, self.L) if starts is None else np.asarray(starts)
+        self.u = clip_voltage(ds.u)
+        rate = {}
+        for i, name in enumerate(OUTPUTS):
+            col = f"{name}_rate"
+            if col in ds.extras and np.all(np.isfinite(ds.extras[col])):  # the rig's rate, smoothed by a local line
+                rate[name] = signal.savgol_filter(ds.extras[col], 11, 1)
+            else:  # from the angle: a local parabola's slope
+                rate[name] = signal.savgol_filter(ds.y[:, i], 21, 2, deriv=1, delta=ds.dt)
+        self.rate = rate
+        idx = self.starts[:, None] + np.arange(self.L)[None, :]
+        self.y_win = ds.y[idx]  # (W, L, 2)
+        ref = self.y_win[:, :1, :]
+        self.energy = np.sum((self.y_win - ref) ** 2, axis=(0, 1)) + 1e-12  # per output, for normalisation
+        self.idx = idx
+        self._rotor_cache: dict[tuple[float, ...], np.ndarray] = {}
+
+    def at(self, params: ModelParams) -> Windows:
+        """The same windows of the same record at other parameters."""
+        return Windows(self.ds, params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L)
+
+    def _rotor_of(self, values: tuple[float, ...]) -> np.ndarray:
+        """(N, 3) rotor states of the record's own voltages for the rotor parameters ``values`` (ROTOR_KEYS
+        order), computed once per value set: most trial parameter sets leave the rotors alone, and the
+        filters run over the whole record."""
+        if values not in self._rotor_cache:
+            if len(self._rotor_cache) > 64:
+                self._rotor_cache.clear()
+            self._rotor_cache[values] = self._rotor_states_at(values, self.u[None])[0]
+        return self._rotor_cache[values]
+
+    def _rotor_states_at(self, values: tuple[float, ...], u_eff: np.ndarray) -> np.ndarray:
+        """:meth:`rotor_states` with the rotor parameters ``values`` (ROTOR_KEYS order) instead of the window's."""
+        own = self.params
+        self.params = own.replace(**dict(zip(ROTOR_KEYS, values)))
+        try:
+            return self.rotor_states(u_eff)
+        finally:
+            self.params = own
+
+    def rotor_states(self, u_eff: np.ndarray) -> np.ndarray:
+        """(P, N, 3) exact rotor/cross-filter states for inputs (P, N, 2) held per sample, from the steady state of u[0]."""
+        p, dt = self.params, self.ds.dt
+        out = np.empty((*u_eff.shape[:2], 3))
+        for col, (k, T1, T0) in enumerate(((p.k1, p.T11, p.T10), (p.k2, p.T21, p.T20))):
+            a, b = k / T1, T0 / T1
+            num, den = zoh((a,), (1.0, b), dt)
+            v = u_eff[:, :, col]
+            ss = (a / b) * v[:, :1]
+            out[:, :, col] = ss + signal.lfilter(np.squeeze(num), den, v - v[:, :1], axis=1)
+        # x_cross follows tau_main through 1 / (Tp s + 1): exact for tau_main of the ZOH-driven rotor
+        a, b = p.k1 / p.T11, p.T10 / p.T11
+        num, den = zoh((a / p.Tp,), tuple(np.polymul([1.0, b], [1.0, 1.0 / p.Tp])), dt)
+        v = u_eff[:, :, 0]
+        out[:, :, 2] = (a / b) * v[:, :1] + signal.lfilter(np.squeeze(num), den, v - v[:, :1], axis=1)
+        return out
+
+    def simulate(self, effects: list[Effect], p_count: int, windows: np.ndarray,
+                 overrides: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """Outputs (P, Wsel, L, 2) of the windows ``windows`` for P parameter values carried by ``effects``
+        (or by ``overrides``, model parameters (P,) that leave the rotor dynamics alone)."""
+        in_fx = [e for e in effects if type(e).input_stage is not Effect.input_stage]
+        other = [e for e in effects if type(e).input_stage is Effect.input_stage]
+        n = self.ds.t.size
+        if in_fx:
+            u_eff = np.broadcast_to(self.u, (p_count, n, 2))
+            for e in in_fx:
+                u_eff = e.input_series(u_eff, self.ds.t)
+        else:
+            u_eff = np.broadcast_to(self.u, (p_count, n, 2))
+        rotor_keys = set(ROTOR_KEYS) & set(overrides or {})
+        own = self.params.as_dict()
+        cols = [np.broadcast_to(np.asarray(overrides[k], float), (p_count,)) if k in rotor_keys else np.full(p_count, own[k])
+                for k in ROTOR_KEYS]
+        rows = [tuple(float(c[i]) for c in cols) for i in range(p_count)]  # each parameter value's rotor parameters
+        if not in_fx:  # the record's voltages: one rotor model per distinct set of rotor parameters
+            if len(set(rows)) == 1:
+                rotor = np.broadcast_to(self._rotor_of(rows[0]), (p_count, n, 3))
+            else:
+                rotor = np.stack([self._rotor_of(r) for r in rows])
+        elif rotor_keys:  # one rotor model per parameter value
+            rotor = np.stack([self._rotor_states_at(r, u_eff[i:i + 1])[0] for i, r in enumerate(rows)])
+        else:
+            rotor = self.rotor_states(u_eff)  # (P, N, 3)
+        offsets = np.zeros((p_count, 2))
+        for e in other:
+            if isinstance(e, SensorOffset):
+                offsets[:, 0 if e.channel == "pitch" else 1] += e.offset_rad
+        w = windows.size
+        s = self.starts[windows]
+        x0 = np.empty((p_count, w, 7))
+        x0[..., 0] = self.ds.y[s, 0][None, :] - offsets[:, :1]
+        x0[..., 1] = self.rate["pitch"][s][None, :]
+        x0[..., 2] = self.ds.y[s, 1][None, :] - offsets[:, 1:]
+        x0[..., 3] = self.rate["yaw"][s][None, :]
+        x0[..., 4:] = rotor[:, s, :]
+        u_win = u_eff[:, self.idx[windows], :]  # (P, W, L, 2)
+        batch_fx = [repeat_effect(e, w) for e in other]
+        for e in batch_fx:
+            if isinstance(e, ThrustDrift):  # its time is the record's, not the window's
+                e.time_offset_s = np.tile(self.ds.t[s] - self.ds.t[0], p_count)
+        params: Any = self.params
+        if overrides:
+            params = {k: np.full(p_count * w, v) for k, v in self.params.as_dict().items()}
+            for k, v in overrides.items():
+                params[k] = np.repeat(np.asarray(v, float), w)
+        tr = simulate_batch(u_win.reshape(p_count * w, self.L, 2), self.ds.dt, params=params, x0=x0.reshape(p_count * w, 7),
+                            effects=batch_fx, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, batch=p_count * w)
+        y = tr.y[:, :self.L, :].reshape(p_count, w, self.L, 2)
+        return np.where(np.isfinite(y), y, 1e3)
+
+    def costs(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
+        """(P, Wsel) normalised squared error per window (pitch and yaw weighted by their energy)."""
+        e = y - self.y_win[windows][None]
+        return np.sum(e ** 2 / self.energy, axis=(2, 3))
+
+
+@functools.lru_cache(maxsize=256)
+def zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of num/den (cached: the rotor models repeat across candidates). The
+    rotor models, a constant over a monic first- or second-order denominator with real distinct poles,
+    in closed form from the sampled step response (a least-squares fit of a lag asks for a new one at
+    every evaluation, and a matrix exponential costs a hundred times more); anything else by
+    :func:`scipy.signal.cont2discrete`."""
+    if len(num) == 1 and den[0] == 1.0:
+        c = num[0]
+        if len(den) == 2 and den[1] > 0.0:  # c / (s + b)
+            pole = math.exp(-den[1] * dt)
+            return np.array([[0.0, c / den[1] * (1.0 - pole)]]), np.array([1.0, -pole])
+        if len(den) == 3 and den[2] > 0.0 and den[1] ** 2 - 4.0 * den[2] > 1e-12 * den[1] ** 2:  # c / ((s + b)(s + q)), b != q
+            root = math.sqrt(den[1] ** 2 - 4.0 * den[2])
+            b, q = (den[1] + root) / 2.0, (den[1] - root) / 2.0
+            pb, pq = math.exp(-b * dt), math.exp(-q * dt)
+            # step response c/(b q) + B e^(-b t) + C e^(-q t), times (1 - z^-1)
+            a0, b0, c0 = c / (b * q), c / (b * (b - q)), c / (q * (q - b))
+            n1 = -a0 * (pb + pq) - b0 * (1.0 + pq) - c0 * (1.0 + pb)
+            n0 = a0 * pb * pq + b0 * pq + c0 * pb
+            return np.array([[0.0, n1, n0]]), np.array([1.0, -(pb + pq), pb * pq])
+    n, d, _ = signal.cont2discrete((list(num), list(den)), dt, method="zoh")
+    return n, d
+
+
+def repeat_effect(e: Effect, w: int) -> Effect:
+    """The effect with each array parameter repeated over w windows (P values -> P*w batch members)."""
+    params = {k: (np.repeat(np.asarray(v, float), w) if isinstance(v, list) else v) for k, v in e.parameters().items()}
+    return type(e)(**params)
+
+
+def fits(win: Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:
+    """Validation fit (MATLAB compare: 100 (1 - ||y - yhat|| / ||y - mean y||)) per output over the windows."""
+    meas = win.y_win[windows]
+    out = {}
+    for i, name in enumerate(OUTPUTS):
+        num = np.linalg.norm(meas[..., i] - y[..., i])
+        den = np.linalg.norm(meas[..., i] - np.mean(meas[..., i]))
+        out[name] = float(100.0 * (1.0 - num / den)) if den > 0 else float("nan")
+    return out
+
+
+def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
+    """RMS error of the simulated ``y`` against the measurement over ``windows``, per output (rad)."""
+    return [float(np.sqrt(np.mean((win.y_win[windows][..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
