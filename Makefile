@@ -9,7 +9,7 @@ setup:
 	@bash tools/setup.sh
 
 demo: setup
-	@$(PY) -m trms_bringup.demo --out demo-output
+	@$(PY) -m trms_bringup.cli.demo --out demo-output
 
 test: setup lint
 	@PYTEST_WORKERS=$(PYTEST_WORKERS) bash tools/run_tests.sh

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import yaml
 
+from trms_bringup.cli.demo import CLOSED_LOOP_CONFIG
 from trms_bringup.closed_loop import CONTROLLER, LOOP, NODE_NAMES, SETPOINTS, SIMULATOR, run_closed_loop
-from trms_bringup.demo import CLOSED_LOOP_CONFIG
 from trms_bringup.launch import Graph, NodeSpec, isolated_env
 from trms_sim.timing import LoopTiming
 

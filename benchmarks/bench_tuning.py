@@ -1,6 +1,6 @@
 """Benchmark: the thesis's 48-tuning study, and the cost per candidate against today's one-at-a-time loop.
 
-The baseline is what ``trms-tune`` did before populations were evaluated at once: each candidate's
+The baseline is what ``trms tune`` did before populations were evaluated at once: each candidate's
 loop closed in Python, one :class:`~trms_control.controller.PIDController` update and one state
 update per sample (``LoopModel.closed_loop``). Measured on one PSO population of FOPID candidates on
 the elevation model (60 s, 10 ms), then the whole study (2 axes x IOPID/FOPID x PSO/GA/NM x 4

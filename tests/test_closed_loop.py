@@ -7,8 +7,8 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
+from trms_bringup.cli.demo import CLOSED_LOOP_CONFIG
 from trms_bringup.closed_loop import run_closed_loop
-from trms_bringup.demo import CLOSED_LOOP_CONFIG
 from trms_identification.bag import experiment_metadata, typestore
 
 pytestmark = pytest.mark.ros

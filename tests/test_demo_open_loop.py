@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trms_bringup.demo import main as demo_main
-from trms_bringup.demo import run_open_loop
+from trms_bringup.cli.demo import main as demo_main
+from trms_bringup.cli.demo import run_open_loop
 from trms_sim import default_params
 from trms_sim.plant import PlantSimulator
 

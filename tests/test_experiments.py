@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from trms_bringup.experiments import plot_static_characteristic, run_experiment, schedule, static_characteristic
+from trms_bringup.studies.experiments import plot_static_characteristic, run_experiment, schedule, static_characteristic
 from trms_identification.bag import experiment_metadata, typestore
 from trms_identification.report import run_report
 from trms_sim.model import equilibrium_pitch_locked_yaw

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from trms_bringup.faults import controller_killed, link_fault
+from trms_bringup.studies.faults import controller_killed, link_fault
 
 pytestmark = pytest.mark.ros
 

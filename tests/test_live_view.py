@@ -49,12 +49,12 @@ def _replies(ws, ids: set[str], seconds: float = 15.0) -> list[dict]:
 def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_id):
     env = _env(domain_id)
     out = tmp_path / "bringup.out"
-    proc = subprocess.Popen([str(BIN / "trms-bringup"), "sim", "--duration", "120", "--live-view", "0"], env=env, cwd=tmp_path,
+    proc = subprocess.Popen([str(BIN / "trms"), "launch", "sim", "--duration", "120", "--live-view", "0"], env=env, cwd=tmp_path,
                             stdout=out.open("w"), stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 90
         while not (m := re.search(r"live view on ws://127\.0\.0\.1:(\d+)", out.read_text(errors="replace"))) or \
-                "[trms-bringup] up:" not in out.read_text(errors="replace"):
+                "[trms launch] up:" not in out.read_text(errors="replace"):
             assert proc.poll() is None and time.monotonic() < deadline, out.read_text(errors="replace")[-3000:]
             time.sleep(0.1)
         url = f"ws://127.0.0.1:{m.group(1)}"
@@ -97,7 +97,7 @@ def test_foxglove_client_plots_live_states_and_changes_a_gain(tmp_path, domain_i
         assert values["bad"]["/trms_pitch_controller.lambda"] != 3.0  # unchanged
         assert any(r["op"] == "status" and r.get("id") == "bad" and "lambda must lie in (0, 2]" in r["message"] for r in replies)
         assert isinstance(values["get"]["/trms_yaw_controller.kd"], float)
-        got = subprocess.run([str(BIN / "trms-param"), "get", "/trms_pitch_controller", "kp"], env=env, capture_output=True, text=True,
+        got = subprocess.run([str(BIN / "trms"), "param", "get", "/trms_pitch_controller", "kp"], env=env, capture_output=True, text=True,
                              timeout=60)
         assert "Double value is: 2.0" in got.stdout  # the gain reached the controller node
         assert proc.poll() is None  # the garbage client disturbed nothing
@@ -117,7 +117,7 @@ def test_a_live_view_port_in_use_stops_the_node_with_the_reason(graph):
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
-        graph.start(NodeSpec("trms_bringup.live_view", "live_view", {"port": port}))
+        graph.start(NodeSpec("trms_bringup.nodes.live_view", "live_view", {"port": port}))
         assert graph.wait("live_view", 60) == 1
     assert f"live view: cannot serve on 127.0.0.1:{port}" in graph.log_text("live_view")
 
@@ -125,7 +125,7 @@ def test_a_live_view_port_in_use_stops_the_node_with_the_reason(graph):
 def test_the_joints_lift_the_main_rotor_with_positive_pitch_and_turn_with_yaw():
     import math
 
-    from trms_bringup.live_view import frame_transforms, joint_rotations
+    from trms_bringup.nodes.live_view import frame_transforms, joint_rotations
 
     (yx, yy, yz, yw), (x, y, z, w) = joint_rotations(0.2, 0.5)
     # the beam's +x end (the main rotor) rotated by the pitch joint: its height is sin(pitch)
@@ -137,7 +137,7 @@ def test_the_joints_lift_the_main_rotor_with_positive_pitch_and_turn_with_yaw():
 def test_the_shipped_layout_plots_topics_the_live_view_serves():
     from importlib import resources
 
-    from trms_bringup.live_view import TOPICS
+    from trms_bringup.nodes.live_view import TOPICS
 
     layout = json.loads((resources.files("trms_bringup") / "data" / "foxglove_layout.json").read_text())
     paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]

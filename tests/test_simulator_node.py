@@ -138,7 +138,7 @@ def test_a_bad_parameter_file_is_refused_naming_file_and_field_and_the_node_keep
 
 
 def test_an_extended_parameter_file_from_a_diagnosis_runs_in_the_node(ros, graph, tmp_path):
-    """diagnose, extend: the extended.yaml that trms-diagnose writes is a model_file of the node."""
+    """diagnose, extend: the extended.yaml that trms diagnose writes is a model_file of the node."""
     from trms_bringup.launch import NodeSpec
     from trms_identification.diagnosis import Diagnosis
     from trms_identification.diagnosis.report import write_report

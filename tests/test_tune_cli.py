@@ -1,4 +1,4 @@
-"""trms-tune: gains tuned offline on a recorded experiment's model work on the nonlinear plant and load into the node."""
+"""trms tune: gains tuned offline on a recorded experiment's model work on the nonlinear plant and load into the node."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from trms_bringup.tune import main
+from trms_bringup.cli.tune import main
 from trms_control.controller import PIDController
 from trms_identification.datasets import from_columns, write_csv
 from trms_sim.params import load_config

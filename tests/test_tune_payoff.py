@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from trms_bringup.payoff import CASES, format_table, main, run_case
+from trms_bringup.studies.payoff import CASES, format_table, main, run_case
 
 
 def test_gains_tuned_on_the_diagnosed_model_do_better_on_the_true_rig():

@@ -93,15 +93,26 @@ build_interfaces() {
 run_step trms_interfaces "$(hash_of trms_interfaces requirements)" build_interfaces
 
 # --- 4. ament_python packages, editable -------------------------------------------------------------
+# The node executables go where `ros2 run PACKAGE EXECUTABLE` and launch files look for them (<prefix>/lib/PACKAGE/,
+# as colcon installs them), not onto the user's PATH; the user's commands (`trms` and its old aliases) stay in bin/.
+NODE_EXECUTABLES=(trms_sim:simulator trms_sim:bridge trms_control:controller trms_control:setpoint_generator
+                  trms_identification:recorder trms_identification:player trms_bringup:live_view trms_bringup:open_loop_experiment)
 install_python_packages() {
   local args=()
   for p in "${PY_PACKAGES[@]}"; do args+=(-e "$ROOT/$p"); done
   "$VPY" -m pip install --disable-pip-version-check --no-input --no-deps --no-build-isolation \
     --config-settings editable_mode=compat "${args[@]}"
+  local entry pkg exe
+  for entry in "${NODE_EXECUTABLES[@]}"; do
+    pkg="${entry%%:*}"; exe="${entry#*:}"
+    mkdir -p "$VENV/lib/$pkg"
+    if [ -f "$VENV/bin/$exe" ]; then mv -f "$VENV/bin/$exe" "$VENV/lib/$pkg/$exe"; fi
+    [ -x "$VENV/lib/$pkg/$exe" ] || { echo "node executable $pkg/$exe missing after the install" >&2; return 1; }
+  done
 }
 pkg_files=()
 for p in "${PY_PACKAGES[@]}"; do pkg_files+=("$p/setup.py" "$p/setup.cfg" "$p/package.xml"); done
-run_step python-packages "$(hash_of "${pkg_files[@]}")" install_python_packages
+run_step python-packages "$(hash_of "${pkg_files[@]}" tools/setup.sh)" install_python_packages
 
 # --- 5. smoke check (fast, always) ------------------------------------------------------------------
 if ! (cd / && "$VPY" -c 'import rclpy, trms_interfaces.msg, trms_sim, trms_control, trms_identification, trms_bringup') \

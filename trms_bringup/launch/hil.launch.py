@@ -1,7 +1,7 @@
 """hil: the hardware bridge against the rig emulator over UDP (hardware in the loop without hardware).
 
 Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.
-Start: ros2 launch trms_bringup hil.launch.py (this install without ros2: trms-bringup hil).
+Start: ros2 launch trms_bringup hil.launch.py (this install without ros2: trms launch hil).
 """
 
 import os
@@ -16,7 +16,7 @@ def generate_launch_description():
     config = os.path.join(get_package_share_directory("trms_bringup"), "config", "params")
     return LaunchDescription([
         ExecuteProcess(name='rig_emulator', output="screen",
-                       cmd=['trms-rig-emulator', '--port', '5600', '--host', '127.0.0.1', '--key-file', '']),
+                       cmd=['trms', 'rig', 'emulator', '--port', '5600', '--host', '127.0.0.1', '--key-file', '']),
         Node(package='trms_sim', executable='bridge', name='trms_bridge', output="screen",
              parameters=[os.path.join(config, 'bridge.yaml')]),
         Node(package='trms_control', executable='controller', name='trms_pitch_controller', output="screen",

@@ -1,7 +1,7 @@
 """open_loop: the simulator in real time with rotor voltages from the set-point generator's open-loop profiles.
 
 Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.
-Start: ros2 launch trms_bringup open_loop.launch.py (this install without ros2: trms-bringup open_loop).
+Start: ros2 launch trms_bringup open_loop.launch.py (this install without ros2: trms launch open_loop).
 """
 
 import os

@@ -1,7 +1,7 @@
 """replay: the player feeds a bag's recorded states and set-points to the controllers (no plant).
 
 Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.
-Start: ros2 launch trms_bringup replay.launch.py (this install without ros2: trms-bringup replay).
+Start: ros2 launch trms_bringup replay.launch.py (this install without ros2: trms launch replay).
 """
 
 import os

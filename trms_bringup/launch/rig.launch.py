@@ -1,7 +1,7 @@
 """rig: the hardware bridge to the rig's gateway (set trms_bridge.rig_host and rig_port).
 
 Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.
-Start: ros2 launch trms_bringup rig.launch.py (this install without ros2: trms-bringup rig).
+Start: ros2 launch trms_bringup rig.launch.py (this install without ros2: trms launch rig).
 """
 
 import os

@@ -1,7 +1,7 @@
 """sim: the simulator in real time (100 Hz), FOPID pitch, IOPID yaw, set-point steps.
 
 Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.
-Start: ros2 launch trms_bringup sim.launch.py (this install without ros2: trms-bringup sim).
+Start: ros2 launch trms_bringup sim.launch.py (this install without ros2: trms launch sim).
 """
 
 import os

@@ -1,7 +1,7 @@
 """sim_lockstep: the same graph in simulated time, lock-step (/clock), as fast as the machine allows, bit-for-bit repeatable.
 
 Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.
-Start: ros2 launch trms_bringup sim_lockstep.launch.py (this install without ros2: trms-bringup sim_lockstep).
+Start: ros2 launch trms_bringup sim_lockstep.launch.py (this install without ros2: trms launch sim_lockstep).
 """
 
 import os

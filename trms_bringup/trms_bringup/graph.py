@@ -276,7 +276,7 @@ def launch_file_text(desc: Description, config_name: str) -> str:
         f'"""{config_name}: {config.description}.',
         "",
         "Generated from trms_bringup/data/graph.yaml by `python -m trms_bringup.graph --launch`; do not edit.",
-        f"Start: ros2 launch trms_bringup {config_name}.launch.py (this install without ros2: trms-bringup {config_name}).",
+        f"Start: ros2 launch trms_bringup {config_name}.launch.py (this install without ros2: trms launch {config_name}).",
         '"""',
         "",
         "import os",
@@ -299,7 +299,7 @@ def launch_file_text(desc: Description, config_name: str) -> str:
         by_name = {desc.nodes[k].name: PlannedNode(desc.nodes[k], [PARAMS_DIR / f for f in fs]) for k, fs in config.nodes.items()}
         args = [_substitute(a, by_name, pkey) for a in p.args]
         lines.append(f"        ExecuteProcess(name={pkey!r}, output=\"screen\",")
-        lines.append(f"                       cmd={[p.executable, *args]!r}),")
+        lines.append(f"                       cmd={[*p.executable.split(), *args]!r}),")
     for key, files in config.nodes.items():
         n = desc.nodes[key]
         params = ", ".join(f"os.path.join(config, {f!r})" for f in files)

@@ -55,7 +55,7 @@ def test_an_effect_outside_the_equations_is_refused_before_the_search(tmp_path, 
 
 
 def test_the_demo_gains_meet_their_targets_on_the_demo_step():
-    """The shipped demo gains (tuned by trms-tune-nonlinear) on the demo's own steps: at most 10 % overshoot on each axis and
+    """The shipped demo gains (tuned by trms tune nonlinear) on the demo's own steps: at most 10 % overshoot on each axis and
     0.1 rad of yaw thrown off by the pitch step (the same law and model as the nodes run in lock-step)."""
     cfg = yaml.safe_load((resources.files("trms_bringup") / "data" / "demo_closed_loop.yaml").read_text())
     sp = cfg["setpoints"]

@@ -269,15 +269,15 @@ def closed_loop_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, laws: LawTab
     return y, u
 
 
-def _nonlinear_kernel(with_effects: bool):
-    key = "nonlinear_fx" if with_effects else "nonlinear"
+def _nonlinear_kernel(kind: str):
+    key = {"nominal": "nonlinear", "effects": "nonlinear_fx", "terms": "nonlinear_terms"}[kind]
     if key in _compiled:
         return _compiled[key]
     _kernels()
     if numba is not None:
         from trms_sim import fastpath
 
-        kern = _make_nonlinear(fastpath.rk4_step(fastpath.compiled_stage(with_effects), f"step_{key}"), fastpath.compiled_helpers()[2],
+        kern = _make_nonlinear(fastpath.rk4_step(fastpath.compiled_stage(kind), f"step_{key}"), fastpath.compiled_helpers()[2],
                                numba.njit(cache=True)(_sane))
         kern.__name__ = kern.__qualname__ = key
         _compiled[key] = numba.njit(cache=True)(kern)
@@ -301,7 +301,9 @@ def closed_loop_nonlinear(params_row: np.ndarray, x0: np.ndarray, pitch: LawTabl
         raise ValueError(f"pitch and yaw need as many candidates, got {pitch.size} and {yaw.size}")
     if abs(pitch.dt - dt) > 1e-12 or abs(yaw.dt - dt) > 1e-12:
         raise ValueError(f"the controllers' sample time must be the loop's {dt:g} s")
-    kern = _nonlinear_kernel(effect_row is not None)
+    from trms_sim.fastpath import stage_kind
+
+    kern = _nonlinear_kernel("nominal" if effect_row is None else stage_kind(np.asarray(effect_row, float)[None]))
     n = len(r_pitch)
     states = np.empty((pitch.size, n, 7))
     volts = np.empty((pitch.size, n, 2))

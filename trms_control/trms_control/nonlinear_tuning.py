@@ -293,8 +293,8 @@ def node_parameters(result: NonlinearResult) -> dict[str, dict[str, Any]]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-tune-nonlinear``."""
+def main(argv: list[str] | None = None, prog: str = "trms tune nonlinear") -> int:
+    """Entry point of ``trms tune nonlinear``."""
     import argparse
     import json
     import sys
@@ -302,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import yaml
 
-    ap = argparse.ArgumentParser(prog="trms-tune-nonlinear", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--model-file", default="", help="parameter file: a diagnosed extended.yaml (corrected parameters and effects); "
                     "default: the nominal Feedback 33-220 model")
     ap.add_argument("--pitch-mode", choices=("iopid", "fopid"), default="fopid")
@@ -317,19 +317,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("tuning-nonlinear"), help="output folder")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
-    from trms_sim.effects import build_effects
     from trms_sim.errors import TrmsSimError
     from trms_sim.params import load_config
+    from trms_sim.terms import model_effects
 
     try:
         cfg = load_config(args.model_file or None)
-        effects = build_effects(cfg.effects)
+        effects = model_effects(cfg)
         problem = NonlinearProblem(params=cfg.params, effects=tuple(effects), pitch_mode=args.pitch_mode, yaw_mode=args.yaw_mode,
                                    criterion=args.criterion, bounds=dict(DEMO_BOUNDS), penalty=DEMO_PENALTY,
                                    overshoot_limit_pct=args.overshoot_limit, disturbance_limit_rad=args.disturbance_limit)
         problem.batch_cost(np.array([np.mean(problem.box(), axis=0)]))  # an effect the closed loop cannot take: said now
     except (TrmsSimError, ValueError) as exc:
-        print(f"trms-tune-nonlinear: {exc}", file=sys.stderr)
+        print(f"trms tune nonlinear: {exc}", file=sys.stderr)
         return 2
     bar = None
     if not args.quiet:
@@ -344,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             bar.close()
     args.out.mkdir(parents=True, exist_ok=True)
     params = node_parameters(res)
-    command = "trms-tune-nonlinear " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "trms tune nonlinear " + " ".join(argv if argv is not None else sys.argv[1:])
     (args.out / "controllers.yaml").write_text(f"# tuned by: {command}\n" + yaml.safe_dump(params, sort_keys=False), encoding="utf-8")
     (args.out / "tuning.json").write_text(json.dumps({"command": command, "model_file": args.model_file or "nominal",
                                                       "effects": [e.name for e in effects], "names": list(problem.names),

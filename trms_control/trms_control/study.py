@@ -1,6 +1,6 @@
 """The thesis's tuning study in one command: 48 tunings side by side with the printed tables.
 
-    trms-tune-study [--out tuning-study] [--iterations 20] [--population N]
+    trms tune study [--out tuning-study] [--iterations 20] [--population N]
 
 Two axes (elevation eq. 3.1, 60 s; azimuth eq. 3.2, 100 s) x IOPID/FOPID x PSO/GA/NM x
 IAE/ISE/ITAE/ITSE, each tuned as in the thesis (Table 4.1 bounds, unit step, 20 iterations or
@@ -356,9 +356,9 @@ def plot_tables(study: dict[str, Any], folder: Path) -> list[Path]:
     return paths
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-tune-study``."""
-    ap = argparse.ArgumentParser(prog="trms-tune-study", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms tune study") -> int:
+    """Entry point of ``trms tune study``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("tuning-study"), help="output folder (default tuning-study/)")
     ap.add_argument("--iterations", type=int, default=20, help="PSO iterations / GA generations (default 20, the thesis's)")
     ap.add_argument("--population", type=int, default=None,
@@ -368,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.iterations < 1 or (args.population is not None and args.population < 2):
-        print(f"trms-tune-study: --iterations must be >= 1 and --population >= 2, got {args.iterations} and {args.population}",
+        print(f"trms tune study: --iterations must be >= 1 and --population >= 2, got {args.iterations} and {args.population}",
               file=sys.stderr)
         return 2
     total = len(args.axes) * 2 * len(METHODS) * len(CRITERIA)

@@ -88,8 +88,12 @@ def format_table(axis: str, results: list[tuple[ThesisRow, StepMetrics]]) -> str
     return "\n".join(lines)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None, prog: str = "trms thesis table") -> int:
     """Print both tables."""
+    import argparse
+
+    argparse.ArgumentParser(prog=prog, description="The thesis's IOPID Tables 4.2 and 4.4 (elevation, azimuth) beside the "
+                            "rise and settling times and overshoot its printed gains give on its identified models.").parse_args(argv)
     for axis in ("elevation", "azimuth"):
         print(format_table(axis, compare(axis)))
         print()

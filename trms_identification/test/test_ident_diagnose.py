@@ -1,4 +1,4 @@
-"""trms-diagnose: its report, the extended parameter file, and what it refuses."""
+"""trms diagnose: its report, the extended parameter file, and what it refuses."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The identification report (trms-identify) and the bag export (trms-bag-to-csv) on data of known models."""
+"""The identification report (trms identify) and the bag export (trms bag export) on data of known models."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Console commands of trms_identification: ``trms-bag-to-csv`` and ``trms-identify``."""
+"""Console commands of trms_identification: ``trms bag export`` and ``trms identify``."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from trms_identification.datasets import DatasetError, load, write_csv
 __all__ = ["bag_to_csv_main", "identify_main"]
 
 
-def bag_to_csv_main(argv: list[str] | None = None) -> int:
-    """``trms-bag-to-csv BAG [CSV] [--dt S]``: a recorded experiment as an interchange CSV."""
-    ap = argparse.ArgumentParser(prog="trms-bag-to-csv", description="Export a recorded bag (or a CSV) as an interchange CSV "
+def bag_to_csv_main(argv: list[str] | None = None, prog: str = "trms bag export") -> int:
+    """``trms bag export BAG [CSV] [--dt S]``: a recorded experiment as an interchange CSV."""
+    ap = argparse.ArgumentParser(prog=prog, description="Export a recorded bag (or a CSV) as an interchange CSV "
                                  "(t, u_main, u_tail, pitch, yaw, extras) at a uniform sample time.")
     ap.add_argument("bag", type=Path, help="bag folder (or .mcap/.db3 file)")
     ap.add_argument("csv", type=Path, nargs="?", help="output file (default: <bag>.csv)")
@@ -23,7 +23,7 @@ def bag_to_csv_main(argv: list[str] | None = None) -> int:
     try:
         ds = load(args.bag, dt=args.dt)
     except DatasetError as exc:
-        print(f"trms-bag-to-csv: {exc}", file=sys.stderr)
+        print(f"trms bag export: {exc}", file=sys.stderr)
         return 2
     write_csv(ds, out)
     print(f"{ds.report.summary()}\nwrote {out}: {ds.t.size} rows, columns t, u_main, u_tail, pitch, yaw"
@@ -31,8 +31,8 @@ def bag_to_csv_main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def identify_main(argv: list[str] | None = None) -> int:
-    """``trms-identify DATA [--out DIR]``: the identification report (see :mod:`trms_identification.report`)."""
+def identify_main(argv: list[str] | None = None, prog: str = "trms identify") -> int:
+    """``trms identify DATA [--out DIR]``: the identification report (see :mod:`trms_identification.report`)."""
     from trms_identification.report import main
 
-    return main(argv)
+    return main(argv, prog)

@@ -1,7 +1,7 @@
 """The identification report: three linear methods and two fractional-order models on the same data,
 and the nonlinear model, the identified linear model and the measurement side by side.
 
-``trms-identify DATA [--out DIR] [--axes pitch,yaw] [--params FILE] [--input-scale S]`` reads a bag
+``trms identify DATA [--out DIR] [--axes pitch,yaw] [--params FILE] [--input-scale S]`` reads a bag
 or an interchange CSV (:func:`trms_identification.datasets.load`), and for each axis (pitch from the
 main rotor's voltage, yaw from the tail rotor's) fits, on the whole record as the thesis does
 (or on its first ``split``, the rest validating):
@@ -353,9 +353,9 @@ def _markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-identify``."""
-    ap = argparse.ArgumentParser(prog="trms-identify", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms identify") -> int:
+    """Entry point of ``trms identify``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("data", type=Path, help="bag folder or interchange CSV")
     ap.add_argument("--out", type=Path, default=Path("identification"), help="report folder (default: identification/)")
     ap.add_argument("--axes", default="pitch,yaw", help="axes to identify, comma-separated (default: pitch,yaw)")
@@ -373,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     axes = tuple(a.strip() for a in args.axes.split(",") if a.strip())
     bad = [a for a in axes if a not in AXES]
     if bad or not 0.1 <= args.split <= 1.0:
-        print(f"trms-identify: {'unknown axis ' + ', '.join(bad) if bad else f'--split must lie in [0.1, 1], got {args.split}'}",
+        print(f"trms identify: {'unknown axis ' + ', '.join(bad) if bad else f'--split must lie in [0.1, 1], got {args.split}'}",
               file=sys.stderr)
         return 2
     t_range = None
@@ -383,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
         report = run_report(args.data, args.out, axes=axes, dt=args.dt, split=args.split, params_file=args.params,
                             input_scale=args.input_scale, t_range=t_range, lock_pitch=args.lock_pitch, lock_yaw=args.lock_yaw)
     except (DatasetError, IdentificationError) as exc:
-        print(f"trms-identify: {exc}", file=sys.stderr)
+        print(f"trms identify: {exc}", file=sys.stderr)
         return 2
     for axis, e in report["axes"].items():
         if not e.get("identifiable"):

@@ -134,7 +134,7 @@ class _YawSpring(Effect):
     def __init__(self, k: float) -> None:
         self.k = k
 
-    def extra_torques(self, psi, dpsi, phi, dphi, t, sign):
+    def extra_torques(self, psi, dpsi, phi, dphi, t, sign, tau1=0.0, tau2=0.0):
         return 0.0, -self.k * phi
 
 

@@ -9,7 +9,7 @@ default:
   thrust drift);
 - :meth:`Effect.cross_gain`: a factor on the main rotor's reaction torque on yaw;
 - :meth:`Effect.extra_torques`: torques added to the pitch and yaw equations (cable,
-  stopper);
+  stopper; the missing terms of :mod:`trms_sim.terms`);
 - :meth:`Effect.output_stage`: on the measured angles (sensor offset).
 
 Effects named in a parameter file are looked up in :data:`EFFECTS`; every entry there is a
@@ -95,9 +95,9 @@ class Effect:
         return None
 
     def extra_torques(
-        self, psi: Any, dpsi: Any, phi: Any, dphi: Any, t: float, sign: Callable[[Any], Any]
+        self, psi: Any, dpsi: Any, phi: Any, dphi: Any, t: float, sign: Callable[[Any], Any], tau1: Any = 0.0, tau2: Any = 0.0
     ) -> tuple[Any, Any] | None:
-        """Torques (N m) added to the pitch and yaw equations, or None for none."""
+        """Torques (N m) added to the pitch and yaw equations at the state (rotor states ``tau1``, ``tau2``), or None."""
         return None
 
     def output_stage(self, pitch: Any, yaw: Any) -> tuple[Any, Any]:
@@ -152,9 +152,12 @@ def build_effects(spec: Mapping[str, Any]) -> list[Effect]:
 
 
 def effects_spec(effects: list[Effect]) -> dict[str, Any]:
-    """The ``effects`` mapping of a parameter file that builds ``effects`` again."""
+    """The ``effects`` mapping of a parameter file that builds ``effects`` again (the missing terms among them
+    go to the file's ``terms``: :func:`trms_sim.terms.terms_spec`)."""
     spec: dict[str, Any] = {}
     for e in effects:
+        if e.name not in EFFECTS:
+            continue
         entry = e.parameters()
         if e.name in spec:
             prev = spec[e.name]
@@ -347,7 +350,7 @@ class YawCable(Effect):
         self.stiffness_nm_per_rad = _value(stiffness_nm_per_rad, "stiffness_nm_per_rad", 0.0, 10.0)
         self.rest_rad = _value(rest_rad, "rest_rad", -100.0, 100.0)
 
-    def extra_torques(self, psi, dpsi, phi, dphi, t, sign):
+    def extra_torques(self, psi, dpsi, phi, dphi, t, sign, tau1=0.0, tau2=0.0):
         return 0.0, -self.stiffness_nm_per_rad * (phi - self.rest_rad)
 
     def parameters(self) -> dict[str, Any]:
@@ -371,7 +374,7 @@ class YawStopper(Effect):
         self.stiffness_nm_per_rad = float(_value(stiffness_nm_per_rad, "stiffness_nm_per_rad", 0.0, 1e4))
         self.damping_nms_per_rad = float(_value(damping_nms_per_rad, "damping_nms_per_rad", 0.0, 1e3))
 
-    def extra_torques(self, psi, dpsi, phi, dphi, t, sign):
+    def extra_torques(self, psi, dpsi, phi, dphi, t, sign, tau1=0.0, tau2=0.0):
         if _is_scalar(phi):
             lim = self.limit_rad
             excess = phi - lim if phi > lim else (phi + lim if phi < -lim else 0.0)

@@ -121,9 +121,9 @@ class RigEmulator:
             self.sock.close()
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, prog: str = "trms rig emulator") -> int:
     """Entry point: ``python -m trms_sim.emulator``; prints ``listening on HOST:PORT`` when ready."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=int, default=5600, help="UDP port (0: any free one, printed)")
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--rate", type=float, default=100.0, help="period rate, Hz")

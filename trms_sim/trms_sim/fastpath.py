@@ -17,23 +17,30 @@ import numpy as np
 
 from .equations import bind, equations, sign_scalar
 
-__all__ = ["available", "batch_nominal", "batch_effects", "effect_table", "EFFECT_COLUMNS", "play_series", "compiled_stage",
-           "rk4_step", "compiled_helpers"]
+__all__ = ["available", "batch_nominal", "batch_effects", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN", "play_series",
+           "compiled_stage", "stage_kind", "rk4_step", "compiled_helpers"]
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
 #: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
 #: stiffness x rest angle (N m/rad, N m), the yaw stop's limit (rad), stiffness and damping.
 EFFECT_COLUMNS = {"backward_gain_main": 1.0, "backward_gain_tail": 1.0, "drift_main": 0.0, "drift_tail": 0.0,
                   "drift_offset_main": 0.0, "drift_offset_tail": 0.0, "cable_stiffness": 0.0, "cable_stiffness_rest": 0.0,
-                  "stop_limit": np.inf, "stop_stiffness": 0.0, "stop_damping": 0.0}
-_ADDED = ("cable_stiffness", "cable_stiffness_rest")  # two cables add up; every other column is one effect's
+                  "stop_limit": np.inf, "stop_stiffness": 0.0, "stop_damping": 0.0,
+                  **{f"term_{eq}_{i}": 0.0 for eq in ("pitch", "yaw") for i in range(14)}}
+#: A table row of no effect.
+NEUTRAL_ROW = np.array(list(EFFECT_COLUMNS.values()), dtype=float)
+#: Where the missing terms' coefficients start in a table row: the 14 library functions of :mod:`trms_sim.terms`
+#: on pitch, then on yaw (N m per unit of the function).
+TERM_COLUMN = list(EFFECT_COLUMNS).index("term_pitch_0")
+N_TERM_FUNCTIONS = 14
+_ADDED = ("cable_stiffness", "cable_stiffness_rest", *(k for k in EFFECT_COLUMNS if k.startswith("term_")))  # these add up
 
 try:  # Numba is a pinned dependency; the NumPy path still works without it.
     import numba
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
 
-_kernel = None
+_kernels: dict[str, object] = {}  # the RK4 batch kernel of each stage kind, compiled when first needed
 
 
 def available() -> bool:
@@ -54,33 +61,63 @@ def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms o
     return g1, g2, m_yaw
 
 
-_stages: dict[bool, object] = {}
+def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torques (pitch, yaw), trms_sim.terms's order
+    psi, dpsi, phi, dphi, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5]
+    s, c = math.sin(psi), math.cos(psi)
+    f = (1.0, s, c, dpsi * abs(dpsi), phi * phi * phi, math.sin(phi), math.cos(phi), dphi * abs(dphi), dphi * dphi * s * c,
+         dpsi * dphi, t1, t1 * abs(t1), t2, t2 * abs(t2))
+    mp = 0.0
+    my = 0.0
+    for i in range(14):
+        mp += e[TERM_COLUMN + i] * f[i]
+        my += e[TERM_COLUMN + 14 + i] * f[i]
+    return mp, my
 
 
-def compiled_stage(with_effects: bool):
+#: The compiled stages: the nominal equations, with the effects' in-equation terms, and with the missing terms too.
+STAGES = ("nominal", "effects", "terms")
+_stages: dict[str, object] = {}
+
+
+def compiled_stage(kind: str | bool):
     """The equations at a state tuple, compiled: ``stage(x, t, c, e, u1, u2)`` gives the 7 derivatives, with the
-    in-equation terms of the effect table row ``e`` (``with_effects``) or the nominal equations (``e`` unused).
-    One function for the open-loop kernels here and the closed loops of :mod:`trms_control.batch_loop`."""
-    if with_effects not in _stages:
+    in-equation terms of the effect table row ``e`` (``"effects"``; and the missing terms: ``"terms"``) or the
+    nominal equations (``"nominal"``, ``e`` unused; ``True``/``False`` stand for effects/nominal). One function for
+    the open-loop kernels here and the closed loops of :mod:`trms_control.batch_loop`."""
+    kind = ("effects" if kind else "nominal") if isinstance(kind, bool) else kind
+    if kind not in _stages:
         sgn = numba.njit(cache=True)(sign_scalar)
         eq = numba.njit(cache=True)(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
-        if with_effects:
-            terms = numba.njit(cache=True)(_effect_terms)
-
+        fx = numba.njit(cache=True)(_effect_terms)
+        tt = numba.njit(cache=True)(_term_torques)
+        if kind == "terms":
+            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with effects and missing terms
+                g1, g2, m_yaw = fx(x, t, e)
+                mp, my = tt(x, e)
+                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, mp, m_yaw + my)
+        elif kind == "effects":
             def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with the effects' terms
-                g1, g2, m_yaw = terms(x, t, e)
+                g1, g2, m_yaw = fx(x, t, e)
                 return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
         else:
             def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the nominal equations
                 return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-        name = "stage_fx" if with_effects else "stage_nominal"
+        name = {"nominal": "stage_nominal", "effects": "stage_fx", "terms": "stage_terms"}[kind]
         stage.__name__ = stage.__qualname__ = name
-        _stages[with_effects] = numba.njit(cache=True)(stage)
-    return _stages[with_effects]
+        _stages[kind] = numba.njit(cache=True)(stage)
+    return _stages[kind]
 
 
-def _build():
-    return _rk4_kernel(compiled_stage(False), "kernel_nominal"), _rk4_kernel(compiled_stage(True), "kernel_effects")
+
+
+def stage_kind(table: np.ndarray | None) -> str:
+    """The stage a table of effect rows needs: ``nominal`` (no table, or every entry neutral), ``terms`` (a missing
+    term's coefficient somewhere), else ``effects``."""
+    if table is None:
+        return "nominal"
+    if np.any(table[:, TERM_COLUMN:TERM_COLUMN + 2 * N_TERM_FUNCTIONS] != 0.0):
+        return "terms"
+    return "effects"
 
 
 def _axpy(x, a, d):  # pragma: no cover - compiled; x + a d for the 7-state tuples
@@ -184,13 +221,13 @@ def batch_effects(X0: np.ndarray, U: np.ndarray, C: np.ndarray, E: np.ndarray | 
                   substeps: int) -> np.ndarray:
     """As :func:`batch_nominal`, with the effects' terms of the table E (B, len(EFFECT_COLUMNS)) from
     :func:`effect_table` (None: none), at plant times from t0 (s)."""
-    global _kernel
-    if _kernel is None:
-        _kernel = _build()
+    kind = stage_kind(E)
+    if kind not in _kernels:
+        _kernels[kind] = _rk4_kernel(compiled_stage(kind), f"kernel_{kind}")
     out = np.empty((U.shape[0], U.shape[1] + 1, 7))
     table = np.zeros((U.shape[0], len(EFFECT_COLUMNS))) if E is None else np.ascontiguousarray(E, dtype=float)
-    return _kernel[E is not None](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float), table,
-                                  float(dt), float(t0), int(substeps), out)
+    return _kernels[kind](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float), table,
+                          float(dt), float(t0), int(substeps), out)
 
 
 def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, substeps: int) -> np.ndarray:
@@ -213,7 +250,7 @@ def _play(v: np.ndarray, half: np.ndarray) -> np.ndarray:
     return out
 
 
-_play_kernel = None
+_play_kernels: dict[str, object] = {}  # the RK4 batch kernel of each stage kind, compiled when first needed
 
 
 def play_series(v: np.ndarray, half: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The thesis's open-loop figures of the nonlinear model (section 2, Figures 2.3 to 2.8) as PNG plots.
 
-``trms-open-loop-figures --out DIR`` writes one PNG per figure. The runs themselves come from
+``trms thesis figures --out DIR`` writes one PNG per figure. The runs themselves come from
 :func:`figure_runs`, which the tests use to check the shapes the thesis describes: pitch
 oscillates and settles, yaw grows without bound, the tail rotor does not move pitch.
 """
@@ -105,9 +105,9 @@ def plot_figures(out_dir: Path, params: ModelParams | None = None, duration_s: f
     return paths
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-open-loop-figures``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms thesis figures") -> int:
+    """Entry point of ``trms thesis figures``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("figures"), help="output folder for the PNG files")
     ap.add_argument("--duration", type=float, default=60.0, help="length of each run, s")
     ap.add_argument("--params", type=Path, default=None, help="model parameter file (default: Feedback 33-220)")

@@ -15,7 +15,7 @@ and the yaw friction ``B1phi`` is Table 1.1's ``k_h``. Everything else (rotor la
 coefficients, the Coulomb terms, the cross reaction) has no counterpart among masses and lengths (the
 Part 1 thrust polynomials eq. 1.5/1.6 do not give forces of a laboratory rig as printed) and stays at
 the manual's values. A user with another rig measures the parts, writes a geometry file like
-``data/feedback_33_220_geometry.yaml`` and starts calibration (``trms-diagnose --calibrate --params``)
+``data/feedback_33_220_geometry.yaml`` and starts calibration (``trms diagnose --calibrate --params``)
 from the result.
 
     python -m trms_sim.first_principles [GEOMETRY.yaml] --out my_rig.yaml [--figure compare.png]

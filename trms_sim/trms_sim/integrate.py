@@ -263,7 +263,7 @@ def simulate_batch(
                                        f"terms (not {names}); use backend='numpy'")
         c = coefficients(params, lock_pitch=lock_pitch, lock_yaw=lock_yaw, cross_gain=cross_gain(effects))
         C = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (b,)) for v in c], axis=1)
-        if table is None or not np.any(table != fastpath.effect_table([], b)):
+        if table is None or not np.any(table != fastpath.NEUTRAL_ROW):
             x = fastpath.batch_nominal(X0, applied, C, dt, substeps)
         else:
             x = fastpath.batch_effects(X0, applied, C, table, dt, t0, substeps)

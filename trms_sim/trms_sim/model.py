@@ -137,7 +137,7 @@ def make_derivative(
                 g1, g2 = g1 * g[0], g2 * g[1]
         m_pitch = m_yaw = 0.0
         for e in torque_effects:
-            m = e.extra_torques(psi, dpsi, phi, dphi, t, sign)
+            m = e.extra_torques(psi, dpsi, phi, dphi, t, sign, tau1, tau2)
             if m is not None:
                 m_pitch, m_yaw = m_pitch + m[0], m_yaw + m[1]
         return eq(psi, dpsi, phi, dphi, tau1, tau2, xr, u1, u2, c, g1, g2, m_pitch, m_yaw)

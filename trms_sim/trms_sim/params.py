@@ -1,10 +1,11 @@
 """Model parameters of the TRMS: the nominal set, YAML files, and their validation.
 
 A parameter file is YAML with the keys ``name`` (optional), ``base`` (optional),
-``parameters`` and ``effects`` (optional). Without ``base`` the file must give every
-parameter; with ``base: feedback_33_220`` it starts from the built-in Feedback 33-220 set
-and replaces only what it names. ``effects`` maps effect names to their parameters; the
-effects themselves are defined in :mod:`trms_sim.effects`.
+``parameters``, ``effects`` (optional) and ``terms`` (optional). Without ``base`` the file must
+give every parameter; with ``base: feedback_33_220`` it starts from the built-in Feedback 33-220
+set and replaces only what it names. ``effects`` maps effect names to their parameters (the
+effects are defined in :mod:`trms_sim.effects`); ``terms`` maps an equation (``pitch``, ``yaw``) to
+library functions and their coefficients in N m (:mod:`trms_sim.terms`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import yaml
 
 from .effects import validate_effects
 from .errors import ParameterFileError
+from .terms import validate_terms
 
 __all__ = [
     "ModelParams",
@@ -52,7 +54,7 @@ PARAMETER_UNITS: dict[str, str] = {
 # except kc whose sign is the direction of the main rotor's reaction on yaw.
 _MAY_BE_ZERO = frozenset({"a1", "a2", "Kgy", "B2psi", "B2phi", "T0"})
 _ANY_SIGN = frozenset({"kc"})
-_TOP_LEVEL_KEYS = frozenset({"name", "description", "base", "parameters", "effects"})
+_TOP_LEVEL_KEYS = frozenset({"name", "description", "base", "parameters", "effects", "terms"})
 
 
 @dataclass(frozen=True)
@@ -107,10 +109,11 @@ class ModelParams:
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """A parameter file's content: the physical parameters and the configured effects."""
+    """A parameter file's content: the physical parameters, the configured effects and missing terms."""
 
     params: ModelParams
     effects: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    terms: Mapping[str, Mapping[str, float]] = field(default_factory=dict)  # equation -> {library function: N m}
     name: str = ""
     source: str = ""
 
@@ -193,11 +196,16 @@ def load_config(path: str | Path | None = None) -> ModelConfig:
     effects = doc.get("effects") or {}
     if not isinstance(effects, dict):
         raise ParameterFileError(f"{src}: 'effects' must be a mapping of effect name: parameters")
+    terms = doc.get("terms") or {}
+    if not isinstance(terms, dict):
+        raise ParameterFileError(f"{src}: 'terms' must be a mapping of equation (pitch, yaw): {{library function: N m}}")
     try:
         validate_effects(effects)
+        validate_terms(terms)
     except ParameterFileError as exc:
         raise ParameterFileError(f"{src}: {exc}") from None
-    return ModelConfig(params=params, effects=effects, name=str(doc.get("name", "")), source=src)
+    return ModelConfig(params=params, effects=effects, terms={str(k): dict(v) for k, v in terms.items()},
+                       name=str(doc.get("name", "")), source=src)
 
 
 def load_params(path: str | Path | None = None) -> ModelParams:
@@ -217,4 +225,6 @@ def dump_config(config: ModelConfig, path: str | Path) -> None:
         "parameters": config.params.as_dict(),
         "effects": {k: ([dict(e) for e in v] if isinstance(v, list) else dict(v)) for k, v in config.effects.items()},
     }
+    if config.terms:
+        doc["terms"] = {eq: {f: float(c) for f, c in coefficients.items()} for eq, coefficients in config.terms.items()}
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")

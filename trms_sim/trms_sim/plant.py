@@ -14,11 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .effects import Effect, build_effects
+from .effects import Effect
 from .errors import SimulationInputError
 from .integrate import _initial_state, advance
 from .model import N_STATES, U_LIMIT_V, make_derivative
 from .params import ModelConfig, ModelParams
+from .terms import model_effects
 
 __all__ = ["CommandGate", "GateStatus", "PlantSimulator", "Reading", "CHANNELS"]
 
@@ -163,7 +164,7 @@ class PlantSimulator:
         self.noise_std_rad = (float(noise_std_rad[0]), float(noise_std_rad[1]))
         self.quantum_rad = float(quantum_rad)
         self.seed = int(seed)
-        self.effects: list[Effect] = build_effects(model.effects)
+        self.effects: list[Effect] = model_effects(model)
         self._input_effects = [e for e in self.effects if type(e).input_stage is not Effect.input_stage]
         self._f = make_derivative(model.params, effects=self.effects, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
         self._x0 = _initial_state(x0, self.lock_pitch, self.lock_yaw, None)

@@ -126,9 +126,9 @@ class UdpProxy:
         return "; ".join(parts)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, prog: str = "trms rig proxy") -> int:
     """Entry point: ``python -m trms_sim.udp_proxy``; prints ``proxy on HOST:PORT`` when ready."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--listen", type=int, default=0, help="port the bridge sends to (0: any free one, printed)")
     ap.add_argument("--to", required=True, help="the gateway, HOST:PORT")
     ap.add_argument("--drop", type=float, default=0.0)

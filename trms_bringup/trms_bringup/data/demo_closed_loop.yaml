@@ -3,9 +3,9 @@
 # Each *_controller section is that node's ROS parameter set (names as `ros2 param list` shows).
 # The gains were tuned on the nominal nonlinear model (both axes, coupling, trim, decoupling; steps up
 # and down; ITAE with penalties beyond 10 % overshoot and 0.1 rad of yaw disturbance) by:
-#   trms-tune-nonlinear --out tuning-nonlinear          (FOPID pitch, IOPID yaw; 20 s here)
-# The comparison (trms-demo --compare) runs pitch with an IOPID tuned the same way:
-#   trms-tune-nonlinear --pitch-mode iopid --out tuning-nonlinear-iopid
+#   trms tune nonlinear --out tuning-nonlinear          (FOPID pitch, IOPID yaw; 20 s here)
+# The comparison (trms demo --compare) runs pitch with an IOPID tuned the same way:
+#   trms tune nonlinear --pitch-mode iopid --out tuning-nonlinear-iopid
 duration_s: 60.0
 simulator:
   clock_mode: simulated

@@ -1,4 +1,4 @@
-# The TRMS node graph, one description for trms-bringup, the demo and the generated launch files.
+# The TRMS node graph, one description for trms launch, the demo and the generated launch files.
 #
 # nodes:          every node the graph can run: its ROS name, the package and executable that start it
 #                 (`ros2 run PACKAGE EXECUTABLE` on a full install), and the Python module (NODE_CLASS) a
@@ -55,12 +55,12 @@ nodes:
     name: trms_live_view
     package: trms_bringup
     executable: live_view
-    module: trms_bringup.live_view
+    module: trms_bringup.nodes.live_view
     description: the running graph in Foxglove (WebSocket, ws://localhost:8765), controllers' parameters included
 
 processes:
   rig_emulator:
-    executable: trms-rig-emulator
+    executable: trms rig emulator
     module: trms_sim.emulator
     args: ["--port", "{trms_bridge.rig_port}", "--host", "127.0.0.1", "--key-file", "{trms_bridge.key_file}"]
     ready: "listening on "

@@ -1,4 +1,4 @@
-"""``trms diagnose DATA [--params FILE] [--out DIR]``: what the simulation gets wrong on a record.
+"""trms diagnose DATA [--params FILE] [--out DIR]: what the simulation gets wrong on a record.
 
 DATA is a bag or an interchange CSV (model conventions: V in [-2.5, 2.5], rad), resampled to 100 Hz.
 The report goes to DIR (report.json, report.md, PNG plots, extended.yaml). Voltages outside the
@@ -21,7 +21,7 @@ from trms_sim.params import ModelConfig, dump_config, load_config
 
 from .calibration import calibrate, pure_simulation_rms
 from .core import diagnose
-from .report import change_text, check_inputs, parameters_text, write_report
+from .report import change_text, check_inputs, left_text, parameters_text, write_report
 
 __all__ = ["main"]
 
@@ -85,6 +85,8 @@ def main(argv: list[str] | None = None, prog: str = "trms diagnose") -> int:
                                             "extended": pure_simulation_rms(ds, d.params, d.effects)}
     rep = write_report(d, args.out, str(args.data), base, extra)
     print(f"verdict: {d.verdict}" + (f" ({d.reason})" if d.reason else ""))
+    if d.rms_nominal_rad:
+        print(f"  validation error: {left_text(d)}")
     if args.calibrate:
         print(f"  calibration: {record['status']} ({record['message']}); validation fit {record['fit_before']} -> {record['fit_after']}")
     for f in d.findings:

@@ -21,9 +21,12 @@ from .windows import OUTPUTS, Windows, fits, rms
 
 __all__ = ["Verdict", "Diagnosis", "diagnose", "SECOND_PATH_NOISE", "SECOND_PATH_SHARE"]
 
-#: ``explained``: at least one cause accepted; ``none``: nothing accepted and the nominal model within the noise;
-#: ``unexplained``: nothing accepted, the error above the noise; ``not_identifiable``: too short, or no rotor excited.
-Verdict = Literal["explained", "none", "unexplained", "not_identifiable"]
+#: ``explained``: causes accepted, and the extended model's validation error within ``noise_factor`` times the noise
+#: in both outputs; ``partly_explained``: causes accepted, but the extended model leaves more than that (how much
+#: and where: ``rms_extended_rad``, ``departures_extended``); ``none``: nothing accepted and the nominal model
+#: within the noise; ``unexplained``: nothing accepted, the error above the noise; ``not_identifiable``: too short,
+#: or no rotor excited.
+Verdict = Literal["explained", "partly_explained", "none", "unexplained", "not_identifiable"]
 
 #: The search runs again without its first choice when the selected model leaves more than this (times
 #: ``stop_factor`` times the noise) and more than ``SECOND_PATH_SHARE`` of the nominal model's validation cost.
@@ -45,7 +48,9 @@ class Diagnosis:
     reason: str = ""
     noise_rad: dict[str, float] = field(default_factory=dict)
     rms_nominal_rad: dict[str, float] = field(default_factory=dict)
-    departures: list[dict[str, Any]] = field(default_factory=list)
+    rms_extended_rad: dict[str, float] = field(default_factory=dict)  # validation RMS error of the extended model
+    departures: list[dict[str, Any]] = field(default_factory=list)  # the nominal model's worst validation windows
+    departures_extended: list[dict[str, Any]] = field(default_factory=list)  # the extended model's
     elapsed_s: float = 0.0
     effects: list[Effect] = field(default_factory=list, repr=False)
     series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # t, measured, nominal, extended (validation windows)
@@ -155,29 +160,33 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     effects = model.effect_list
     y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
     fit_extended = fits(win, y_ext_val, val)
+    rms_ext = dict(zip(OUTPUTS, rms(win, y_ext_val, val)))
     findings = [*effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
                 *group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
     note_admission(findings, tested, path, alpha)
     findings.sort(key=lambda f: -max(f.gain.values()))
     verdict: Verdict
     if findings:
-        verdict = "explained"
+        within = all(rms_ext[o] <= noise_factor * noise[o] for o in OUTPUTS)
+        verdict = "explained" if within else "partly_explained"
     else:
         within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
         verdict = "none" if within else "unexplained"
     departures = _departures(win, y_nom_val, val, noise)
+    departures_ext = _departures(win, y_ext_val, val, noise) if findings else departures
     rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
     change = change_point(win.costs(y_nom, every)[0], ds.t[win.idx[:, 0]], ds.t[win.idx[:, -1]], rms_w)
     series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
               "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
     return Diagnosis(verdict=verdict, findings=findings, fit_nominal={k: round(v, 2) for k, v in fit_nominal.items()},
                      fit_extended={k: round(v, 2) for k, v in fit_extended.items()}, scheme=scheme, split=split, tested=tested,
-                     noise_rad=noise, rms_nominal_rad=rms_nom, departures=departures, elapsed_s=time.monotonic() - started,
+                     noise_rad=noise, rms_nominal_rad=rms_nom, rms_extended_rad=rms_ext, departures=departures,
+                     departures_extended=departures_ext, elapsed_s=time.monotonic() - started,
                      effects=effects, series=series, params=model.params(), dropped=dropped, change=change)
 
 
 def _departures(win: Windows, y_nom: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[dict[str, Any]]:
-    """Where the nominal model departs most: the worst validation windows with their operating region."""
+    """Where a model (simulated ``y_nom`` over ``windows``) departs most: the worst windows with their operating region."""
     out = []
     for k, w in enumerate(windows):
         sel = win.idx[w]

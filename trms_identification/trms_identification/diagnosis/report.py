@@ -18,7 +18,32 @@ from trms_sim.params import ModelConfig, dump_config
 from .core import Diagnosis
 from .windows import OUTPUTS
 
-__all__ = ["check_inputs", "report_dict", "write_report", "change_text", "parameters_text"]
+__all__ = ["check_inputs", "report_dict", "write_report", "change_text", "parameters_text", "left", "left_text"]
+
+#: The verdicts' factor: a model within this many times the data's noise explains it (``diagnose``'s ``noise_factor``).
+NOISE_FACTOR = 5.0
+
+
+def left(d: Diagnosis) -> dict[str, dict[str, float]]:
+    """What each model leaves per output on the validation windows: RMS error (rad) and times the noise."""
+    out = {}
+    for o, noise in d.noise_rad.items():
+        nom, ext = d.rms_nominal_rad.get(o), d.rms_extended_rad.get(o, d.rms_nominal_rad.get(o))
+        if nom is None:
+            continue
+        out[o] = {"noise_rad": round(noise, 6), "nominal_rms_rad": round(nom, 6), "extended_rms_rad": round(ext, 6),
+                  "nominal_times_noise": round(nom / noise, 2), "extended_times_noise": round(ext / noise, 2)}
+    return out
+
+
+def left_text(d: Diagnosis) -> str:
+    """One line per output: the validation error of the nominal and the extended model against the noise."""
+    parts = []
+    for o, v in left(d).items():
+        mark = "within the noise" if v["extended_times_noise"] <= NOISE_FACTOR else "above the noise"
+        parts.append(f"{o} {1e3 * v['nominal_rms_rad']:.3g} -> {1e3 * v['extended_rms_rad']:.3g} mrad RMS "
+                     f"({v['extended_times_noise']:.3g} x the noise of {1e3 * v['noise_rad']:.2g} mrad: {mark})")
+    return "; ".join(parts)
 
 U_LIMIT_V = 2.5
 
@@ -47,7 +72,10 @@ def report_dict(d: Diagnosis, source: str, extra: dict[str, Any] | None = None) 
         "data_split": d.split,
         "noise_rad": {k: round(v, 6) for k, v in d.noise_rad.items()},
         "nominal_validation_rms_rad": {k: round(v, 6) for k, v in d.rms_nominal_rad.items()},
+        "extended_validation_rms_rad": {k: round(v, 6) for k, v in d.rms_extended_rad.items()},
+        "left": left(d),
         "departures": d.departures,
+        "departures_extended": d.departures_extended,
         "tested": d.tested,
         "dropped_at_final_refit": d.dropped,
         "change_point": d.change,
@@ -118,7 +146,15 @@ def change_text(c: dict[str, Any]) -> str:
 
 def _markdown(rep: dict[str, Any]) -> str:
     lines = [f"# Diagnosis of {rep['source']}", "", f"**Verdict: {rep['verdict']}**" + (f" ({rep['reason']})" if rep.get("reason") else ""),
-             "", f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
+             ""]
+    if rep.get("left"):
+        lines += ["| output | nominal model, RMS mrad | extended model, RMS mrad | noise, mrad | extended / noise |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {o} | {1e3 * v['nominal_rms_rad']:.3g} | {1e3 * v['extended_rms_rad']:.3g} | {1e3 * v['noise_rad']:.2g} | "
+                  f"{v['extended_times_noise']:.3g} |" for o, v in rep["left"].items()]
+        lines += ["", f"Validation windows, each simulated from the measured state; a model within {NOISE_FACTOR:g} times the "
+                  "noise explains the data (`explained`); causes that leave more are `partly_explained`.", ""]
+    lines += [f"Simulation scheme: {rep['simulation_scheme']}. Split: {rep['data_split']}.", ""]
     if "calibration" in rep:
         c = rep["calibration"]
         lines += ["## Calibration of the nominal model", "", f"{c['method']}: **{c['status']}** ({c['message']}). "
@@ -143,11 +179,13 @@ def _markdown(rep: dict[str, Any]) -> str:
         lines.append("")
     if rep.get("change_point"):
         lines += ["## A change within the record", "", change_text(rep["change_point"]) + ".", ""]
-    if rep["departures"]:
-        lines += ["## Where the nominal model departs most (validation windows)", "",
+    for key, what in (("departures_extended", "extended"), ("departures", "nominal")):
+        if not rep.get(key) or (key == "departures_extended" and rep["verdict"] != "partly_explained"):
+            continue
+        lines += [f"## Where the {what} model departs most (validation windows)", "",
                   "| output | from s | to s | RMS rad | noise rad | region |", "|---|---|---|---|---|---|"]
         lines += [f"| {r['output']} | {r['from_s']} | {r['to_s']} | {r['rms_rad']} | {r['noise_rad']} | {r['region']} |"
-                  for r in rep["departures"]] + [""]
+                  for r in rep[key]] + [""]
     lines += [f"![{p}]({p})" for p in rep.get("plots", [])]
     return "\n".join(lines) + "\n"
 

@@ -1,5 +1,5 @@
 # trms_bridge to a real rig's gateway: set rig_host and rig_port to your gateway
-# (trms-bringup rig --set trms_bridge.rig_host=192.168.1.20), and the encoder calibration of your rig.
+# (trms launch rig --set trms_bridge.rig_host=192.168.1.20), and the encoder calibration of your rig.
 trms_bridge:
   ros__parameters:
     rig_host: 127.0.0.1

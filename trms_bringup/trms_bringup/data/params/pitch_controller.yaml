@@ -1,5 +1,5 @@
 # trms_pitch_controller: FOPID on pitch, with the static trim (feed-forward of the voltage that holds the set-point).
-# gains: trms-tune-nonlinear on the nominal model (the demo's, see ../demo_closed_loop.yaml)
+# gains: trms tune nonlinear on the nominal model (the demo's, see ../demo_closed_loop.yaml)
 trms_pitch_controller:
   ros__parameters:
     axis: pitch

@@ -1,5 +1,5 @@
 # trms_yaw_controller: IOPID on yaw, with the 2-DOF decoupling from the main rotor's command.
-# gains: trms-tune-nonlinear on the nominal model (the demo's, see ../demo_closed_loop.yaml)
+# gains: trms tune nonlinear on the nominal model (the demo's, see ../demo_closed_loop.yaml)
 trms_yaw_controller:
   ros__parameters:
     axis: yaw

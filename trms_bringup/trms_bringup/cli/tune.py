@@ -1,11 +1,11 @@
-"""Tune an axis controller offline against a recorded experiment (or the thesis's model): ``trms-tune``.
+"""trms tune: an axis controller tuned offline against a recorded experiment (or the thesis's model).
 
-    trms-tune DATA --axis pitch --mode fopid --method pso --criterion itae [--out tuning]
-    trms-tune --thesis-model --axis pitch --mode iopid --method nm --criterion itae
+    trms tune DATA --axis pitch --mode fopid --method pso --criterion itae [--out tuning]
+    trms tune --thesis-model --axis pitch --mode iopid --method nm --criterion itae
 
 With DATA (a bag folder or an interchange CSV), the axis's linear model is identified from it by
 output error (3 poles pitch, 2 poles yaw, in deviations from the record's start, as
-``trms-identify``); with ``--thesis-model`` it is eq. 3.1 (pitch, elevation) or eq. 3.2 (yaw, azimuth)
+``trms identify``); with ``--thesis-model`` it is eq. 3.1 (pitch, elevation) or eq. 3.2 (yaw, azimuth)
 with the thesis's bounds (Table 4.1) and unit step. Then :func:`trms_control.tuning.tune` searches
 the gains (FOPID: and the orders) with the controller law the nodes run. Written to ``--out``:
 
@@ -140,12 +140,12 @@ def plot(result: TuningResult, path: Path, title: str) -> Path:
     return save_figure(fig, axes, title, path)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-tune``."""
+def main(argv: list[str] | None = None, prog: str = "trms tune") -> int:
+    """Entry point of ``trms tune``."""
     from trms_identification.datasets import DatasetError
     from trms_identification.identify import IdentificationError
 
-    ap = argparse.ArgumentParser(prog="trms-tune", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("data", type=Path, nargs="?", help="bag folder or interchange CSV to identify the axis's model from")
     ap.add_argument("--thesis-model", action="store_true", help="tune on the thesis's model of the axis instead (eq. 3.1/3.2)")
     ap.add_argument("--axis", choices=("pitch", "yaw"), required=True)
@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result, report = run(args)
     except (DatasetError, IdentificationError, ValueError) as exc:
-        print(f"trms-tune: {exc}", file=sys.stderr)
+        print(f"trms tune: {exc}", file=sys.stderr)
         return 2
     p, m = result.parameters, result.metrics
     gains = ", ".join(f"{k} {v:.6g}" for k, v in p.items())

@@ -1,6 +1,6 @@
 """Scripted identification experiments, each recorded as a rosbag2 bag.
 
-``trms-experiment NAME [--dwell 30] [--out DIR]`` runs one experiment on the simulator (lock-step,
+``trms experiment NAME [--dwell 30] [--out DIR]`` runs one experiment on the simulator (lock-step,
 simulated time, sensor noise and quantisation) with the open-loop node applying the voltage
 schedule and the recorder node writing ``DIR/NAME`` (MCAP), the three composed in one process
 (``--processes``: a process each). The schedules are the thesis's, in the
@@ -216,9 +216,9 @@ def plot_static_characteristic(char: dict[str, Any], path: Path) -> Path:
     return save_figure(fig, list(axes), f"Static characteristic: {rotor} rotor -> {char['output']}", path)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-experiment``."""
-    ap = argparse.ArgumentParser(prog="trms-experiment", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms experiment") -> int:
+    """Entry point of ``trms experiment``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("name", choices=EXPERIMENTS)
     ap.add_argument("--out", type=Path, default=Path("experiments"), help="folder for the bag (DIR/NAME) and plots")
     ap.add_argument("--dwell", type=float, default=30.0, help="static characteristics: seconds per level (default 30)")
@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         lo, hi = (float(v) for v in args.levels.split(","))
         sched = schedule(args.name, dwell_s=args.dwell, settle_s=args.settle, length_s=args.length, levels_v=(lo, hi))
     except ValueError as exc:
-        print(f"trms-experiment: --levels {args.levels}: {exc}", file=sys.stderr)
+        print(f"trms experiment: --levels {args.levels}: {exc}", file=sys.stderr)
         return 2
     bag = args.out / args.name
     if bag.exists():
@@ -242,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     sim = {"model_file": args.model_file} if args.model_file else {}
     run_experiment(sched, bag, storage=args.storage, simulator=sim, domain_id=args.domain_id, composed=not args.processes)
-    from trms_bringup.demo import describe_bag
+    from trms_bringup.cli.demo import describe_bag
 
     print(f"{sched.description}: {sched.duration_s:g} s of plant time in {time.monotonic() - started:.1f} s")
     print(f"  recorded: {describe_bag(bag)}")

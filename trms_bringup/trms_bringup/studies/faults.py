@@ -1,6 +1,6 @@
-"""Faults injected into a running loop, survived and counted: ``trms-fault-study``.
+"""trms faults: faults injected into a running loop, survived and counted.
 
-    trms-fault-study [--out faults] [--quick]
+    trms faults [--out faults] [--quick]
 
 Every scenario runs real processes over DDS and UDP on a private domain and measures what a user
 would ask about: how far the loop got from its set-point, how long until the rotors were at 0 V,
@@ -278,9 +278,9 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-fault-study``."""
-    ap = argparse.ArgumentParser(prog="trms-fault-study", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms faults") -> int:
+    """Entry point of ``trms faults``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("faults"))
     ap.add_argument("--recorder-s", type=float, default=60.0, help="seconds of the 1 kHz recorder run (default 60)")
     ap.add_argument("--quick", action="store_true", help="fewer link levels and a 10 s recorder run")

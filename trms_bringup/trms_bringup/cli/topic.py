@@ -1,8 +1,8 @@
-"""``trms-topic``: the running graph's topics from the command line, as ``ros2 topic`` does.
+"""trms topic: the running graph's topics from the command line, as ros2 topic does.
 
-    trms-topic list [-t]
-    trms-topic echo /trms/state [--once] [-n 10]
-    trms-topic hz /trms/state [--window 100] [--duration 5]
+    trms topic list [-t]
+    trms topic echo /trms/state [--once] [-n 10]
+    trms topic hz /trms/state [--window 100] [--duration 5]
 
 On the caller's ROS domain. ``echo`` and ``hz`` take the topic's type from the running graph and
 work for every topic whose type is installed (the TRMS messages, rosgraph_msgs, std_msgs, ...);
@@ -161,9 +161,9 @@ def _hz(s: _Session, args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-topic``."""
-    ap = argparse.ArgumentParser(prog="trms-topic", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms topic") -> int:
+    """Entry point of ``trms topic``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     ls = sub.add_parser("list", help="topics of the running graph")
     ls.add_argument("-t", "--show-types", action="store_true")
@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         return _echo(s, args) if args.command == "echo" else _hz(s, args)
     except LookupError as exc:
-        print(f"trms-topic: {exc}", file=sys.stderr)
+        print(f"trms topic: {exc}", file=sys.stderr)
         return 1
     finally:
         s.close()

@@ -1,6 +1,6 @@
 """What the diagnosis is worth for control: gains tuned on the diagnosed model against gains tuned on the nominal one.
 
-    trms-tune-payoff [--out tuning-payoff] [--cases all]
+    trms tune payoff [--out tuning-payoff] [--cases all]
 
 For each case, a rig whose parameters are off or that has an effect the nominal model leaves out:
 
@@ -166,9 +166,9 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-tune-payoff``."""
-    ap = argparse.ArgumentParser(prog="trms-tune-payoff", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms tune payoff") -> int:
+    """Entry point of ``trms tune payoff``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("tuning-payoff"))
     ap.add_argument("--cases", nargs="+", default=["all"], help=f"cases to run: all or some of {', '.join(c.name for c in CASES)}")
     ap.add_argument("--iterations", type=int, default=40)
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     names = [c.name for c in CASES]
     unknown = [c for c in args.cases if c != "all" and c not in names]
     if unknown:
-        print(f"trms-tune-payoff: unknown case(s) {', '.join(unknown)}; one of {', '.join(names)} or all", file=sys.stderr)
+        print(f"trms tune payoff: unknown case(s) {', '.join(unknown)}; one of {', '.join(names)} or all", file=sys.stderr)
         return 2
     chosen = [c for c in CASES if "all" in args.cases or c.name in args.cases]
     from tqdm import tqdm

@@ -1,9 +1,9 @@
-"""``trms-bag``: record, play, inspect and export bags of a running graph, as ``ros2 bag`` does.
+"""trms bag: record, play, inspect and export bags of a running graph, as ros2 bag does.
 
-    trms-bag record run2 [--topics /trms/state ...] [-a] [--duration S] [--storage mcap] [--overwrite]
-    trms-bag play run2 [--rate 1.0] [--topics ...] [--prefix /replay] [--loop]
-    trms-bag info run2
-    trms-bag export run2 [run2.csv] [--dt 0.01]
+    trms bag record run2 [--topics /trms/state ...] [-a] [--duration S] [--storage mcap] [--overwrite]
+    trms bag play run2 [--rate 1.0] [--topics ...] [--prefix /replay] [--loop]
+    trms bag info run2
+    trms bag export run2 [run2.csv] [--dt 0.01]
 
 ``record`` runs the recorder node (``trms_identification.nodes.recorder``) against the graph on
 the caller's ROS domain: by default the TRMS topics, ``-a`` every topic whose type is installed
@@ -91,7 +91,7 @@ def _discover(types_wanted: list[str] | None, wait_s: float = 6.0) -> tuple[dict
     import rclpy
     from rclpy.qos import DurabilityPolicy
 
-    from trms_bringup.topic import discover_topics
+    from trms_bringup.cli.topic import discover_topics
     from trms_identification.bag import typestore
     from trms_sim.nodes.executor import LeanExecutor
 
@@ -152,14 +152,14 @@ def _record(args: argparse.Namespace) -> int:
 
     if args.bag.exists():
         if not args.overwrite:
-            print(f"trms-bag: {args.bag}: the folder exists (give --overwrite to replace it, or another folder)", file=sys.stderr)
+            print(f"trms bag: {args.bag}: the folder exists (give --overwrite to replace it, or another folder)", file=sys.stderr)
             return 2
         shutil.rmtree(args.bag)
     if args.all or any(t not in DEFAULT_TOPICS for t in args.topics or []):
         found, latched = _discover(None if args.all else args.topics)
         missing = [t for t in args.topics or [] if t not in found and t not in DEFAULT_TOPICS]
         if missing:
-            print(f"trms-bag: no running publisher of {', '.join(missing)} with an installed type; "
+            print(f"trms bag: no running publisher of {', '.join(missing)} with an installed type; "
                   f"topics now: {', '.join(sorted(found)) or 'none'}", file=sys.stderr)
             return 2
         topics = {**{t: DEFAULT_TOPICS[t] for t in args.topics or [] if t in DEFAULT_TOPICS}, **found}
@@ -183,7 +183,7 @@ def _record(args: argparse.Namespace) -> int:
 
 def _play(args: argparse.Namespace) -> int:
     if not (args.bag / "metadata.yaml").is_file():
-        print(f"trms-bag: {args.bag}: not a rosbag2 bag folder", file=sys.stderr)
+        print(f"trms bag: {args.bag}: not a rosbag2 bag folder", file=sys.stderr)
         return 2
     params = {"bag_path": str(args.bag), "rate": float(args.rate), "topics": args.topics or [""], "topic_prefix": args.prefix,
               "loop": bool(args.loop)}
@@ -193,9 +193,9 @@ def _play(args: argparse.Namespace) -> int:
     return code
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-bag``."""
-    ap = argparse.ArgumentParser(prog="trms-bag", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms bag") -> int:
+    """Entry point of ``trms bag``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("record", help="record topics of the running graph to a new bag folder")
     rec.add_argument("bag", type=Path)
@@ -221,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             print(info_text(args.bag))
         except ValueError as exc:
-            print(f"trms-bag: {exc}", file=sys.stderr)
+            print(f"trms bag: {exc}", file=sys.stderr)
             return 2
         return 0
     if args.command == "export":

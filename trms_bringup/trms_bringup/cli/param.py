@@ -1,11 +1,11 @@
-"""``trms-param``: a running node's parameters from the command line, as ``ros2 param`` does.
+"""trms param: a running node's parameters from the command line, as ros2 param does.
 
-    trms-param list /trms_pitch_controller
-    trms-param get /trms_pitch_controller kp
-    trms-param set /trms_pitch_controller kp 2.0
-    trms-param describe /trms_pitch_controller kp
-    trms-param dump /trms_pitch_controller > pitch.yaml
-    trms-param load /trms_pitch_controller pitch.yaml
+    trms param list /trms_pitch_controller
+    trms param get /trms_pitch_controller kp
+    trms param set /trms_pitch_controller kp 2.0
+    trms param describe /trms_pitch_controller kp
+    trms param dump /trms_pitch_controller > pitch.yaml
+    trms param load /trms_pitch_controller pitch.yaml
 
 The same services (``<node>/list_parameters``, ``get_parameters``, ``set_parameters``,
 ``describe_parameters``) and the same YAML as ``ros2 param``, on the caller's ROS domain, so either
@@ -162,7 +162,7 @@ def _set(client: _Client, values: dict[str, Any]) -> list[str]:
 
 
 def run(args: argparse.Namespace, out: Any = sys.stdout) -> int:
-    """Carry out one ``trms-param`` command; the exit status."""
+    """Carry out one ``trms param`` command; the exit status."""
     client = _Client(args.node, args.timeout)
     try:
         if args.command == "list":
@@ -206,7 +206,7 @@ def run(args: argparse.Namespace, out: Any = sys.stdout) -> int:
                     print(f"Set parameter {k} successful", file=out)
             return 1 if failures else 0
     except ParamError as exc:
-        print(f"trms-param: {exc}", file=sys.stderr)
+        print(f"trms param: {exc}", file=sys.stderr)
         return exc.code
     finally:
         client.close()
@@ -229,9 +229,9 @@ def _load_file(path: Path, target: str) -> dict[str, Any]:
     return values
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-param``."""
-    ap = argparse.ArgumentParser(prog="trms-param", description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms param") -> int:
+    """Entry point of ``trms param``."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node's answer (default 5)")
     sub = ap.add_subparsers(dest="command", required=True)
     for cmd, extra in (("list", []), ("get", ["name"]), ("set", ["name", "value"]), ("describe", ["name"]), ("dump", []),

@@ -1,7 +1,7 @@
 """Live view node: the running graph in Foxglove over its WebSocket protocol (``foxglove-sdk``).
 
-    trms-bringup sim --live-view            # then open Foxglove on ws://localhost:8765
-    python -m trms_bringup.live_view --ros-args -p port:=8765
+    trms launch sim --live-view            # then open Foxglove on ws://localhost:8765
+    python -m trms_bringup.nodes.live_view --ros-args -p port:=8765
 
 Serves the TRMS topics (``/trms/state``, ``/trms/rotor_voltage``, ``/trms/setpoint/pitch|yaw``,
 ``/trms/controller/pitch|yaw/status``) as JSON channels with their JSON schemas, stamped with the
@@ -231,7 +231,7 @@ NODE_CLASS = LiveView
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: ``python -m trms_bringup.live_view --ros-args -p port:=8765``."""
+    """Entry point: ``python -m trms_bringup.nodes.live_view --ros-args -p port:=8765``."""
     return run_node(LiveView, args)
 
 

@@ -1,9 +1,9 @@
-"""``trms-bringup CONFIG``: start one configuration of the graph description, as ``ros2 launch`` would.
+"""trms launch CONFIG: start one configuration of the graph description, as ros2 launch would.
 
-    trms-bringup sim [--set trms_pitch_controller.kp=2.0 ...] [--record run1] [--duration 30] [--processes]
+    trms launch sim [--set trms_pitch_controller.kp=2.0 ...] [--record run1] [--duration 30] [--processes]
 
 The nodes run on the caller's ``ROS_DOMAIN_ID`` and discovery settings, so other shells
-(``trms-param``, ``trms-topic``, ``trms-bag``, a full ``ros2``) see them; ``--isolated`` puts them on
+(``trms param``, ``trms topic``, ``trms bag``, a full ``ros2``) see them; ``--isolated`` puts them on
 a private domain instead. Every line a node prints comes out prefixed with its name (and goes to
 ``<logs>/<name>.log``). The command waits until every node is up, then runs until Ctrl-C, SIGTERM or
 the end of ``--duration`` (wall time; plant time in ``sim_lockstep``), and stops in order: the
@@ -119,7 +119,7 @@ class Bringup:
     def say(self, text: str) -> None:
         """A line of the bring-up's own, prefixed like the nodes'."""
         with self._lock:
-            self.out.write(f"[trms-bringup] {text}\n")
+            self.out.write(f"[trms launch] {text}\n")
             self.out.flush()
 
     # --- starting ---------------------------------------------------------------------------------
@@ -258,13 +258,13 @@ class Bringup:
         self.say("rotors set to 0 V")
 
 
-def _parse(argv: list[str] | None) -> argparse.Namespace:
+def _parse(argv: list[str] | None, prog: str) -> argparse.Namespace:
     try:
         desc = load_description()
         configs = ", ".join(f"{k} ({c.description})" for k, c in desc.configurations.items())
     except GraphError as exc:
         configs = str(exc)
-    ap = argparse.ArgumentParser(prog="trms-bringup", description=__doc__.splitlines()[0],
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0],
                                  epilog=f"configurations: {configs}")
     ap.add_argument("config", help="configuration of trms_bringup/data/graph.yaml (sim, sim_lockstep, hil, rig, replay, open_loop)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE", help="a parameter of a node (repeatable)")
@@ -283,9 +283,9 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-bringup``."""
-    args = _parse(argv)
+def main(argv: list[str] | None = None, prog: str = "trms launch") -> int:
+    """Entry point of ``trms launch``."""
+    args = _parse(argv, prog)
     from trms_bringup.interfaces import load_interfaces
 
     try:
@@ -302,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
                 if n.decl.key == "recorder":
                     n.overrides.setdefault("storage", args.storage)
     except GraphError as exc:
-        print(f"trms-bringup: {exc}", file=sys.stderr)
+        print(f"trms launch: {exc}", file=sys.stderr)
         return 2
     lockstep = any(n.decl.key == "simulator" and n.parameters().get("clock_mode") == "simulated" for n in plan.nodes)
     if args.dry_run:

@@ -1,4 +1,4 @@
-"""The demo (``make demo``): the TRMS node graph over real DDS topics, in simulated time.
+"""The demo (make demo, trms demo): the TRMS node graph over real DDS topics, in simulated time.
 
 By default the closed loop: simulator, FOPID pitch controller, IOPID yaw controller, set-point
 generator and recorder as separate nodes composed in one container process (``--processes``: a
@@ -193,9 +193,9 @@ def describe_bag(bag: Path) -> str:
         return f"{bag} ({reader.message_count} messages, {reader.duration * 1e-9:.2f} s: {topics})"
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``trms-demo`` (``make demo``)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str = "trms demo") -> int:
+    """Entry point of ``trms demo`` (``make demo``)."""
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--open-loop", action="store_true", help="run the open-loop experiment instead of the closed loop")
     ap.add_argument("--config", type=Path, default=None, help="the demo's YAML (default: the packaged closed- or open-loop file)")
     ap.add_argument("--out", type=Path, default=Path("demo-output"), help="folder for the CSV, the plot and the node logs")
