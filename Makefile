@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup demo test lint bench figures clean
+.PHONY: setup demo test check lint bench figures clean
 
 setup:
 	@bash tools/setup.sh
@@ -13,6 +13,10 @@ demo: setup
 
 test: setup lint
 	@PYTEST_WORKERS=$(PYTEST_WORKERS) bash tools/run_tests.sh
+
+# the fast tier for the edit loop: ruff, every unit test and one case of each diagnosis suite (no DDS graphs)
+check: setup lint
+	@$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist worksteal -p no:cacheprovider -m "not ros and not wallclock and (not suite or check)"
 
 lint: setup
 	@$(VENV)/bin/ruff check .

@@ -1,34 +1,51 @@
-"""Test order for make test's CPU-bound session: the longest tests first.
+"""Session-wide test set-up: the order of the CPU-bound session and the diagnosis suites' confusion tables.
 
-That session runs with ``--dist worksteal``: each worker starts on its half of the collection and an idle one
-takes tests from the end of the other's queue, so the longest tests go first and the short ones fill in at
-the end (longest processing time first, the classic rule for two machines). The weights are seconds measured
-on this machine (``--durations``); a stale figure changes only the order, never a result.
+Order: ``make test`` runs the CPU-bound tests on two workers with work stealing (``--dist worksteal``); each
+worker starts on its half of the collection and an idle one takes tests from the end of the other's queue, so
+the costliest tests go first and the short ones fill in at the end (longest processing time first). A test's
+cost is what its ``cost`` marker says it does (a suite case: its record's length times its parameter groups
+and one), not a measured time.
+
+Tables: every case of a hidden-cause suite records what it named (``record_property("hidden_suite", ...)``,
+carried back from the workers); at the end of the session each suite's confusion table is printed.
 """
 
 from __future__ import annotations
 
-#: Measured seconds of the longest tests (make test's CPU-bound session, 2 workers, from a fresh clone on
-#: this machine: ``--durations=12`` of a5e486d's run).
-LONGEST = {
-    "test_ident_hidden_parameters_closed_loop.py::test_wrong_parameters_alone_are_named_as_parameter_findings": 594,
-    "test_ident_hidden_parameters_closed_loop_effect_b.py::test_wrong_parameters_and_one_effect_are_told_apart_second_half": 380,
-    "test_ident_hidden_closed_loop.py::test_diagnosis_names_hidden_effects_under_closed_loop_excitation": 285,
-    "test_ident_hidden_parameters_closed_loop_effect.py::test_wrong_parameters_and_one_effect_are_told_apart": 235,
-    "test_ident_hidden_open_loop.py::test_diagnosis_names_hidden_effects_under_open_loop_excitation": 218,
-    "test_ident_hidden_outside.py::test_noisy_records_with_wrong_parameters_and_an_effect": 150,
-    "test_ident_hidden_parameters_open_loop.py::test_wrong_parameters_alone_are_named_under_open_loop_excitation": 98,
-    "test_ident_hidden_parameters_open_loop.py::test_wrong_parameters_and_one_effect_under_open_loop_excitation": 93,
-    "test_ident_hidden_outside.py::test_an_amplifier_saturating_below_the_range_is_never_given_a_vocabulary_name": 64,
-    "test_ident_hidden_outside.py::test_an_encoder_scale_error_is_never_given_a_vocabulary_name": 60,
-    "test_ident_hidden_outside.py::test_short_records_with_wrong_parameters_and_an_effect": 50,
-    "test_control_study.py::test_tuned_iopid_rows_score_at_least_the_thesis_gains_inside_its_box": 49,
-}
+from collections import defaultdict
 
 
 def pytest_collection_modifyitems(items) -> None:
-    """The tests of LONGEST first, longest first; every other test after them, in collection order."""
-    def weight(item) -> int:
-        return LONGEST.get(item.nodeid.rsplit("/", 1)[-1], 0)
+    """The tests with a ``cost`` marker first, costliest first; every other test after them, in collection order."""
+    def cost(item) -> float:
+        m = item.get_closest_marker("cost")
+        return float(m.args[0]) if m else 0.0
 
-    items.sort(key=lambda item: -weight(item))  # stable: the rest keep their order
+    items.sort(key=lambda item: -cost(item))  # stable: the rest keep their order
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The confusion table of every suite whose cases ran in this session."""
+    cases = defaultdict(list)
+    for key in ("passed", "failed", "xfailed", "xpassed"):
+        for report in terminalreporter.stats.get(key, []):
+            if getattr(report, "when", "call") != "call":
+                continue
+            for name, value in getattr(report, "user_properties", []):
+                if name in ("hidden_suite", "truth_plant", "term_suite"):
+                    cases[(name, value["suite"])].append(value)
+    if not cases:
+        return
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent / "trms_identification" / "test"))
+    from hidden_suite import confusion_table
+
+    terminalreporter.section("diagnosis suites: confusion tables (rows: hidden, columns: named)")
+    for (kind, suite), values in sorted(cases.items()):
+        ok = sum(v["ok"] for v in values)
+        terminalreporter.write_line(f"{kind} {suite}: {ok} of {len(values)} cases right")
+        rows = [tuple(r) for v in values for r in v["rows"]]
+        for line in confusion_table(rows).splitlines():
+            terminalreporter.write_line("  " + line)

@@ -24,14 +24,24 @@ from typing import Any
 
 import numpy as np
 
+from trms_sim.fastpath import EFFECT_COLUMNS, stage_code
+from trms_sim.fastpath import rk4_step as _rk4_step
+from trms_sim.fastpath import store as _store
+
 from .controller import AntiWindup, ControllerConfig, ControllerConfigError, PIDController
 
 __all__ = ["LawTable", "law_table", "closed_loop_linear", "closed_loop_nonlinear", "available"]
 
 try:
     import numba
+
+    def _jit(fn):  # module-level functions: Numba caches their machine code beside this file
+        return numba.njit(cache=True)(fn)
 except ImportError:  # pragma: no cover - numba is a pinned dependency
     numba = None
+
+    def _jit(fn):
+        return fn
 
 AW_CODES = {AntiWindup.NONE: 0, AntiWindup.BACK_CALCULATION: 1, AntiWindup.CONDITIONAL_INTEGRATION: 2}
 
@@ -122,6 +132,7 @@ def _table(configs: Sequence[ControllerConfig], ctrls: Sequence[PIDController]) 
 
 # --- the kernels (compiled by Numba when available) ---------------------------------------------------
 
+@_jit
 def _cascade(sec, gain, st, x):  # pragma: no cover - compiled
     """One sample through a cascade of second-order sections in transposed direct form II (state st (S, 2))."""
     u = gain * x
@@ -133,6 +144,7 @@ def _cascade(sec, gain, st, x):  # pragma: no cover - compiled
     return u
 
 
+@_jit
 def _linear(A, Bv, Cv, r, sc, ipre, der, gains, integ, dom, y_out, u_out):  # pragma: no cover - compiled
     nb, n = y_out.shape
     nx = A.shape[0]
@@ -169,6 +181,7 @@ def _linear(A, Bv, Cv, r, sc, ipre, der, gains, integ, dom, y_out, u_out):  # pr
     return y_out
 
 
+@_jit
 def _law_one(b, e, d_in, ff, sc, ipre, der, gains, integ, sp, sd, mem):  # pragma: no cover - compiled
     """_law for candidate b with its states in row 0 of sp, sd, mem (one candidate's memory at a time)."""
     kp, ki, kd, tt, umin, umax, aw = sc[b, 0], sc[b, 1], sc[b, 2], sc[b, 3], sc[b, 4], sc[b, 5], sc[b, 6]
@@ -193,6 +206,7 @@ def _law_one(b, e, d_in, ff, sc, ipre, der, gains, integ, sp, sd, mem):  # pragm
     return u
 
 
+@_jit
 def _sane(x):  # pragma: no cover - compiled; every state finite and below 1e6 (a diverging loop stops there)
     for v in (x[0], x[1], x[2], x[3], x[4], x[5], x[6]):
         if not math.isfinite(v) or abs(v) > 1e6:
@@ -200,59 +214,41 @@ def _sane(x):  # pragma: no cover - compiled; every state finite and below 1e6 (
     return True
 
 
-def _make_nonlinear(step, store, sane):
-    """The closed loops' kernel around one compiled RK4 ``step`` of the plant (:func:`trms_sim.fastpath.rk4_step`)."""
-    def kernel(x0, C, E, dt, substeps, rp, ry, ffp, lp, ly, dom_p, dom_y, states, volts):  # pragma: no cover - compiled
-        scp, ipp, dep, gap, inp = lp
-        scy, ipy, dey, gay, iny = ly
-        nb, n = volts.shape[0], volts.shape[1]
-        h = dt / substeps
-        for b in range(nb):
-            spp = np.zeros((1, ipp.shape[1], 2))
-            sdp = np.zeros((1, dep.shape[1], 2))
-            mp = np.zeros((1, 6))
-            spy = np.zeros((1, ipy.shape[1], 2))
-            sdy = np.zeros((1, dey.shape[1], 2))
-            my = np.zeros((1, 6))
-            x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6])
-            u1_prev = 0.0
-            bad = False
-            for k in range(n):
-                store(states, b, k, x)
-                if bad:
-                    volts[b, k, 0] = np.nan
-                    volts[b, k, 1] = np.nan
-                    continue
-                ep = rp[k] - x[0]
-                ey = ry[k] - x[2]
-                u1 = _law_one(b, ep, -x[0] if dom_p else ep, ffp[k], scp, ipp, dep, gap, inp, spp, sdp, mp)
-                u2 = _law_one(b, ey, -x[2] if dom_y else ey, -scy[b, 7] * u1_prev, scy, ipy, dey, gay, iny, spy, sdy, my)
-                volts[b, k, 0] = u1
-                volts[b, k, 1] = u2
-                u1_prev = u1
-                for s in range(substeps):
-                    x = step(x, k * dt + s * h, h, C, E, u1, u2)
-                if not sane(x):
-                    bad = True
-        return states
-
-    return kernel
-
-
-_compiled: dict[str, object] = {}
-
-
-def _kernels():
-    if _compiled:
-        return _compiled
-    global _cascade, _law_one
-    if numba is not None:
-        _cascade = numba.njit(cache=True)(_cascade)
-        _law_one = numba.njit(cache=True)(_law_one)
-        _compiled["linear"] = numba.njit(cache=True)(_linear)
-    else:  # pragma: no cover - numba is pinned
-        _compiled["linear"] = _linear
-    return _compiled
+@_jit
+def _nonlinear(x0, C, E, dt, substeps, kind, rp, ry, ffp, lp, ly, dom_p, dom_y, states, volts):  # pragma: no cover - compiled
+    """The closed loops around the compiled RK4 step of the plant (:func:`trms_sim.fastpath.rk4_step`)."""
+    scp, ipp, dep, gap, inp = lp
+    scy, ipy, dey, gay, iny = ly
+    nb, n = volts.shape[0], volts.shape[1]
+    h = dt / substeps
+    for b in range(nb):
+        spp = np.zeros((1, ipp.shape[1], 2))
+        sdp = np.zeros((1, dep.shape[1], 2))
+        mp = np.zeros((1, 6))
+        spy = np.zeros((1, ipy.shape[1], 2))
+        sdy = np.zeros((1, dey.shape[1], 2))
+        my = np.zeros((1, 6))
+        x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6])
+        u1_prev = 0.0
+        bad = False
+        for k in range(n):
+            _store(states, b, k, x)
+            if bad:
+                volts[b, k, 0] = np.nan
+                volts[b, k, 1] = np.nan
+                continue
+            ep = rp[k] - x[0]
+            ey = ry[k] - x[2]
+            u1 = _law_one(b, ep, -x[0] if dom_p else ep, ffp[k], scp, ipp, dep, gap, inp, spp, sdp, mp)
+            u2 = _law_one(b, ey, -x[2] if dom_y else ey, -scy[b, 7] * u1_prev, scy, ipy, dey, gay, iny, spy, sdy, my)
+            volts[b, k, 0] = u1
+            volts[b, k, 1] = u2
+            u1_prev = u1
+            for s in range(substeps):
+                x = _rk4_step(x, k * dt + s * h, h, C, E, u1, u2, kind)
+            if not _sane(x):
+                bad = True
+    return states
 
 
 def closed_loop_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, laws: LawTable, setpoint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -260,30 +256,13 @@ def closed_loop_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, laws: LawTab
 
     ``setpoint`` (n,) is the reference at each sample (rad); a diverging loop gives NaN from there on.
     """
-    k = _kernels()["linear"]
+    k = _linear
     r = np.ascontiguousarray(setpoint, dtype=float)
     y = np.empty((laws.size, r.size))
     u = np.empty((laws.size, r.size))
     k(np.ascontiguousarray(A, float), np.ascontiguousarray(np.ravel(B), float), np.ascontiguousarray(np.ravel(C), float), r,
       laws.scalars, laws.ipre, laws.der, laws.gains, laws.integ, laws.derivative_on_measurement, y, u)
     return y, u
-
-
-def _nonlinear_kernel(kind: str):
-    key = {"nominal": "nonlinear", "effects": "nonlinear_fx", "terms": "nonlinear_terms"}[kind]
-    if key in _compiled:
-        return _compiled[key]
-    _kernels()
-    if numba is not None:
-        from trms_sim import fastpath
-
-        kern = _make_nonlinear(fastpath.rk4_step(fastpath.compiled_stage(kind), f"step_{key}"), fastpath.compiled_helpers()[2],
-                               numba.njit(cache=True)(_sane))
-        kern.__name__ = kern.__qualname__ = key
-        _compiled[key] = numba.njit(cache=True)(kern)
-    else:  # pragma: no cover
-        raise RuntimeError("the nonlinear batch loop needs numba")
-    return _compiled[key]
 
 
 def closed_loop_nonlinear(params_row: np.ndarray, x0: np.ndarray, pitch: LawTable, yaw: LawTable, r_pitch: np.ndarray,
@@ -301,18 +280,16 @@ def closed_loop_nonlinear(params_row: np.ndarray, x0: np.ndarray, pitch: LawTabl
         raise ValueError(f"pitch and yaw need as many candidates, got {pitch.size} and {yaw.size}")
     if abs(pitch.dt - dt) > 1e-12 or abs(yaw.dt - dt) > 1e-12:
         raise ValueError(f"the controllers' sample time must be the loop's {dt:g} s")
-    from trms_sim.fastpath import stage_kind
-
-    kern = _nonlinear_kernel("nominal" if effect_row is None else stage_kind(np.asarray(effect_row, float)[None]))
+    if numba is None:  # pragma: no cover - numba is pinned
+        raise RuntimeError("the nonlinear batch loop needs numba")
+    kind = 0 if effect_row is None else stage_code(np.asarray(effect_row, float)[None])
     n = len(r_pitch)
     states = np.empty((pitch.size, n, 7))
     volts = np.empty((pitch.size, n, 2))
-    from trms_sim.fastpath import EFFECT_COLUMNS
-
     e = np.zeros(len(EFFECT_COLUMNS)) if effect_row is None else np.ascontiguousarray(effect_row, float)
     lp = (pitch.scalars, pitch.ipre, pitch.der, pitch.gains, pitch.integ)
     ly = (yaw.scalars, yaw.ipre, yaw.der, yaw.gains, yaw.integ)
-    kern(np.ascontiguousarray(x0, float), np.ascontiguousarray(params_row, float), e, float(dt), int(substeps),
-         np.ascontiguousarray(r_pitch, float), np.ascontiguousarray(r_yaw, float), np.ascontiguousarray(ff_pitch, float),
-         lp, ly, pitch.derivative_on_measurement, yaw.derivative_on_measurement, states, volts)
+    _nonlinear(np.ascontiguousarray(x0, float), np.ascontiguousarray(params_row, float), e, float(dt), int(substeps), kind,
+               np.ascontiguousarray(r_pitch, float), np.ascontiguousarray(r_yaw, float), np.ascontiguousarray(ff_pitch, float),
+               lp, ly, pitch.derivative_on_measurement, yaw.derivative_on_measurement, states, volts)
     return states, volts

@@ -153,7 +153,10 @@ def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(
         reports[run] = json.loads((tmp_path / run / "report.json").read_text())
     kinds = {run: {f["group"]: bool(f.get("at_bound")) for f in rep["findings"]} for run, rep in reports.items()}
     for run in ("added_mass", "friction"):
-        assert reports[run]["verdict"] == "explained" and all(f["effect"] == "parameter" for f in reports[run]["findings"])
+        rep = reports[run]
+        assert rep["findings"] and all(f["effect"] == "parameter" for f in rep["findings"])
+        within = all(v["extended_times_noise"] <= 5.0 for v in rep["left"].values())  # the verdict says how much is left
+        assert rep["verdict"] == ("explained" if within else "partly_explained")
     assert {"pitch_inertia"} <= set(kinds["added_mass"])
     assert all(g in ("pitch_inertia", "yaw_inertia", "gravity") or at_bound for g, at_bound in kinds["added_mass"].items())
     assert not reports["before"]["findings"]

@@ -99,3 +99,46 @@ def test_report_runs_on_the_real_rig_open_loop_steps(tmp_path):
         assert max(m["fit_estimation_percent"] for m in entry["methods"].values()) > 40
     assert "clipped" not in rep["nonlinear_model"]  # 10 V x 0.25 is inside the model's range
     assert (tmp_path / "yaw_three_models.png").exists()
+
+
+def test_an_unstable_identified_model_is_a_failed_fit_not_a_fit_of_minus_millions():
+    from trms_identification.identify import ArxModel
+    from trms_identification.report import unstable_pole
+
+    assert unstable_pole(ArxModel(np.array([1.0, -1.002]), np.array([0.01]), 1, DT), DT).real == pytest.approx(1.002)
+    assert unstable_pole(ArxModel(np.array([1.0, -0.99]), np.array([0.01]), 1, DT), DT) is None
+    from trms_identification.identify import OutputErrorModel
+
+    rhp = OutputErrorModel(ct.tf([1.0], [1.0, -0.5, 1.0]), DT, 0.0, 0)  # poles 0.25 +- 0.97j: growing
+    assert abs(unstable_pole(rhp, DT)) > 1.0 and unstable_pole(OutputErrorModel(TRUE_PITCH, DT, 0.0, 0), DT) is None
+
+
+def test_a_closed_loop_record_is_named_and_held_voltages_are_not(tmp_path):
+    """A record under PID on both axes (the truth plant's controller: the voltage computed from the reading) is named
+    closed loop, with what that means for each method and what fits; the same rig under held random voltages is not;
+    a gap in a record is given in seconds from its start, not in the source's stamps."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import truth_plant
+
+    from trms_identification.datasets import write_csv
+    from trms_identification.report import closed_loop_evidence
+
+    closed = truth_plant.draw_case(3, "clean", excitation="closed_loop", duration_s=90.0, noise_rad=0.002)
+    opened = truth_plant.draw_case(3, "clean", excitation="open_loop", duration_s=90.0, noise_rad=0.002)
+    assert closed_loop_evidence(closed.data)["closed_loop"] and not closed_loop_evidence(opened.data)["closed_loop"]
+    rep = run_report(write_csv(closed.data, tmp_path / "closed.csv"), tmp_path / "out")
+    assert rep["loop"]["closed_loop"] and "yaw axis integrates" in rep["loop"]["meaning"]["nonlinear"]
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## A closed-loop record" in md and "set-point" in md
+    for methods in (rep["axes"][a].get("methods", {}) for a in ("pitch", "yaw")):
+        assert all(m["fit_estimation_percent"] > -1000 for m in methods.values())  # an unstable model is failed, not listed
+    t = 1.797e9 + DT * np.arange(300)  # a real-time bag's stamps are wall-clock seconds
+    t[150:] += 0.05
+    cols = {"t": t, "u_main": np.ones(300), "u_tail": np.zeros(300), "pitch": np.zeros(300), "yaw": np.zeros(300)}
+    from trms_identification.datasets import from_columns
+
+    ds = from_columns("gap", cols)
+    assert ds.t[0] == 0.0 and ds.report.gaps == [(pytest.approx(1.49), pytest.approx(1.55))]
+    assert "1.490-1.550 s" in ds.report.summary() and "1797000000.000 s" in ds.report.summary()

@@ -35,12 +35,14 @@ class DataReport:
     samples: int
     source_dt_s: float  # median sample period of the source
     duplicates: int  # samples dropped because their stamp repeated the previous one
-    gaps: list[tuple[float, float]] = field(default_factory=list)  # (start, end) s of stretches > 1.5 periods
+    gaps: list[tuple[float, float]] = field(default_factory=list)  # (start, end) s of stretches > 1.5 periods, from the start
     resampled: bool = False
+    start_s: float = 0.0  # the source's first time stamp, s (the dataset's times count from it)
 
     def summary(self) -> str:
         gaps = ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in self.gaps[:5]) or "none"
-        return (f"{self.source}: {self.samples} samples at {1.0 / self.source_dt_s:.1f} Hz; duplicates {self.duplicates}; "
+        start = f"; times from its first stamp ({self.start_s:.3f} s)" if self.start_s else ""
+        return (f"{self.source}: {self.samples} samples at {1.0 / self.source_dt_s:.1f} Hz{start}; duplicates {self.duplicates}; "
                 f"gaps {gaps}{' (and more)' if len(self.gaps) > 5 else ''}; {'resampled' if self.resampled else 'not resampled'}")
 
 
@@ -144,6 +146,8 @@ def from_columns(src: str, cols: dict[str, np.ndarray], *, dt: float = 0.01,
     if t.size < 2:
         raise DatasetError(f"{src}: fewer than 2 distinct time stamps")
     cols = {k: v[keep] for k, v in cols.items()}
+    start = float(t[0])
+    t = t - start  # times count from the record's start (a real-time bag's stamps are wall-clock seconds)
     src_dt = float(np.median(np.diff(t)))
     gap_idx = np.flatnonzero(np.diff(t) > 1.5 * src_dt)
     gaps = [(float(t[i]), float(t[i + 1])) for i in gap_idx]
@@ -151,7 +155,7 @@ def from_columns(src: str, cols: dict[str, np.ndarray], *, dt: float = 0.01,
     data_cols = {k: v for k, v in cols.items() if k != "t"}
     if do_resample:
         t, data_cols = resample(t, data_cols, dt, held=("u_main", "u_tail"))
-    report = DataReport(src, int(keep.sum()), src_dt, duplicates, gaps, do_resample)
+    report = DataReport(src, int(keep.sum()), src_dt, duplicates, gaps, do_resample, start)
     u = np.column_stack([data_cols["u_main"], data_cols["u_tail"]])
     y = np.column_stack([data_cols["pitch"], data_cols["yaw"]])
     extras = {k: v for k, v in data_cols.items() if k not in REQUIRED_COLUMNS}
@@ -199,7 +203,8 @@ def load_bag(path: str | Path, *, dt: float = 0.01, state_topic: str = STATE_TOP
     ds = from_columns(str(p), cols, dt=dt, rows=lambda a, b: f"{state_topic} message{'' if a == b else 's'} {a}"
                       + ("" if a == b else f"-{b}"))
     object.__setattr__(ds, "report", DataReport(ds.report.source, ds.report.samples, ds.report.source_dt_s,
-                                               ds.report.duplicates + int(np.sum(~keep)), ds.report.gaps, ds.report.resampled))
+                                               ds.report.duplicates + int(np.sum(~keep)), ds.report.gaps, ds.report.resampled,
+                                               ds.report.start_s))
     return ds
 
 

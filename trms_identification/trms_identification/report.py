@@ -43,7 +43,8 @@ from trms_identification.identify import (
     residual_analysis,
 )
 
-__all__ = ["STRUCTURES", "MethodResult", "identify_axis", "nonlinear_response", "run_report", "main"]
+__all__ = ["STRUCTURES", "MethodResult", "identify_axis", "nonlinear_response", "closed_loop_evidence", "unstable_pole", "run_report",
+           "main"]
 
 AXES = {"pitch": 0, "yaw": 1}  # output column; the input is the same column of u (main -> pitch, tail -> yaw)
 STRUCTURES = {
@@ -51,6 +52,23 @@ STRUCTURES = {
     "yaw": {"oe": {"n_poles": 2}, "arx": (2, 2, 1), "armax": (2, 2, 2, 1)},
 }
 MIN_INPUT_STD_V = 1e-6
+#: Share of what a voltage's own past leaves unexplained that the output's past explains, from which the record is
+#: taken as closed loop (the voltage computed from the output): held open-loop voltages give under 0.01.
+FEEDBACK_SHARE = 0.02
+#: What closed-loop data means for each method, and what fits such a record.
+CLOSED_LOOP_MEANING = {
+    "oe": "the output-error fit takes the voltage as an independent input; in closed loop the voltage carries the "
+          "measurement noise back (through the controller), so its estimate is biased",
+    "arx": "least squares on the one-step predictor is biased where the noise model is wrong, and in closed loop the "
+           "input is correlated with the noise",
+    "armax": "the prediction-error method is consistent in closed loop only with the true noise model",
+    "fo1": "as the output-error fit", "fo2": "as the output-error fit",
+    "nonlinear": "one simulation over the whole record from its first state: the yaw axis integrates, so any error in "
+                 "the yaw torque drifts without bound over a long record",
+}
+CLOSED_LOOP_FITS = ["identify the closed loop from the set-point (pitch_ref, yaw_ref) to the output instead of the voltage",
+                    "judge the nonlinear model in windows re-initialised from the measured state, as trms diagnose does",
+                    "for the integrating yaw axis, identify the yaw rate from the tail voltage rather than the yaw angle"]
 
 
 @dataclass
@@ -132,11 +150,59 @@ def identify_axis(ds: Dataset, axis: str, *, split: float = 1.0) -> tuple[list[M
         except (IdentificationError, np.linalg.LinAlgError, ValueError) as exc:
             failures[method] = str(exc)
             continue
+        pole = unstable_pole(model, ds.dt)
+        if pole is not None:
+            z = pole if pole.imag else pole.real
+            failures[method] = (f"unstable: a pole at z = {z:.5g} (|z| = {abs(pole):.5g}, outside the unit circle; continuous "
+                                f"{np.log(pole).real / ds.dt:.3g} 1/s), so its simulation grows without bound")
+            continue
         if not np.all(np.isfinite(sim)):
             failures[method] = "the identified model's simulation diverges (unstable model)"
             continue
         add(method, structure, model, sim, pred_err, n_params, tf_text)
     return out, failures
+
+
+def unstable_pole(model: Any, dt: float) -> complex | None:
+    """The identified model's pole farthest outside the unit circle (discrete) when it has one, else None: an
+    unstable model's pure simulation grows without bound, so it is a failed fit, not a fit of -1e13 %."""
+    if hasattr(model, "a"):  # ARX, ARMAX: A(q)
+        poles = np.roots(np.asarray(model.a, float))
+    elif hasattr(model, "tf"):  # output error: a continuous transfer function
+        poles = np.exp(np.roots(np.atleast_1d(np.squeeze(model.tf.den[0][0]))) * dt)
+    else:
+        return None
+    if poles.size == 0:
+        return None
+    worst = poles[int(np.argmax(np.abs(poles)))]
+    return complex(worst) if abs(worst) > 1.0 + 1e-6 else None
+
+
+def closed_loop_evidence(ds: Dataset) -> dict[str, Any]:
+    """Whether the record was taken in closed loop: set-points in the record (a bag's set-point topics), or a
+    voltage that its output's past predicts (the share of what the voltage's own past leaves unexplained that the
+    output's last six samples explain, per axis; held open-loop voltages give under 0.01)."""
+    shares = {}
+    for axis, col in AXES.items():
+        u, y = ds.u[:, col], ds.y[:, col]
+        n, k0 = u.size, 7
+        if n < 50 or not np.std(u) > MIN_INPUT_STD_V:
+            continue
+        target = u[k0:]
+        own = np.column_stack([u[k0 - 1:n - 1], u[k0 - 2:n - 2], np.ones(n - k0)])
+        both = np.column_stack([own] + [y[k0 - i:n - i] for i in range(1, 7)])
+
+        left, right = (float(np.sum((target - r @ np.linalg.lstsq(r, target, rcond=None)[0]) ** 2)) for r in (own, both))
+        shares[axis] = round((left - right) / left, 4) if left > 0 else 0.0
+    setpoints = [k for k in ("pitch_ref", "yaw_ref") if k in ds.extras and np.any(np.isfinite(ds.extras[k]))]
+    evidence = []
+    if setpoints:
+        evidence.append(f"the record carries set-points ({', '.join(setpoints)})")
+    fed = {a: v for a, v in shares.items() if v >= FEEDBACK_SHARE}
+    if fed:
+        evidence.append("the output's past explains " + ", ".join(f"{100 * v:.0f} % of the {a} voltage's changes" for a, v in
+                                                                  fed.items()) + " beyond its own past")
+    return {"closed_loop": bool(evidence), "evidence": evidence, "feedback_share": shares}
 
 
 def _oe(ue, ye, u, dt, n_poles):
@@ -292,10 +358,13 @@ def run_report(source: str | Path, out_dir: str | Path, *, axes: tuple[str, ...]
     locks = {"lock_pitch": bool(meta.get("lock_pitch", False)) if lock_pitch is None else lock_pitch,
              "lock_yaw": bool(meta.get("lock_yaw", False)) if lock_yaw is None else lock_yaw}
     nonlinear, note = nonlinear_response(ds, params_file=params_file, input_scale=input_scale, **locks)
+    loop = closed_loop_evidence(ds)
+    if loop["closed_loop"]:
+        loop.update(meaning=CLOSED_LOOP_MEANING, what_fits=CLOSED_LOOP_FITS)
     report: dict[str, Any] = {"source": str(source), "data": ds.report.summary(), "dt_s": ds.dt, "split": split,
                               "operating_point": {"u_main_V": float(ds.u[0, 0]), "u_tail_V": float(ds.u[0, 1]),
                                                   "pitch_rad": float(ds.y[0, 0]), "yaw_rad": float(ds.y[0, 1])},
-                              "axes": {}, "nonlinear_model": note}
+                              "loop": loop, "axes": {}, "nonlinear_model": note}
     for axis in axes:
         col = AXES[axis]
         nl_fit = fit_percent(ds.y[:, col], nonlinear[:, col])
@@ -331,6 +400,13 @@ def _markdown(report: dict[str, Any]) -> str:
              + (f"Estimation on the first {report['split']:.0%} of the record, validation on the rest."
                 if report["split"] < 1 else "Estimated on the whole record, as the thesis's section 3.4 (no validation part)."), "",
              f"Nonlinear model: {report['nonlinear_model']}.", ""]
+    loop = report.get("loop", {})
+    if loop.get("closed_loop"):
+        lines += ["## A closed-loop record", "", f"The record was taken in closed loop: {'; '.join(loop['evidence'])}. The voltage is "
+                  "computed from the measured output, so the fits below from the voltage to the output mean less than on an "
+                  "open-loop record:", ""]
+        lines += [f"- {m}: {why}" for m, why in loop["meaning"].items()]
+        lines += ["", "What fits such a record:", ""] + [f"- {w}" for w in loop["what_fits"]] + [""]
     for axis, e in report["axes"].items():
         lines += [f"## {axis}", ""]
         if not e.get("identifiable", False):
@@ -385,6 +461,8 @@ def main(argv: list[str] | None = None, prog: str = "trms identify") -> int:
     except (DatasetError, IdentificationError) as exc:
         print(f"trms identify: {exc}", file=sys.stderr)
         return 2
+    if report["loop"]["closed_loop"]:
+        print(f"closed loop: {'; '.join(report['loop']['evidence'])} (what that means for each method, and what fits: report.md)")
     for axis, e in report["axes"].items():
         if not e.get("identifiable"):
             print(f"{axis}: not identifiable: {e['reason']}")
@@ -393,6 +471,7 @@ def main(argv: list[str] | None = None, prog: str = "trms identify") -> int:
         fits = ", ".join(f"{m} {r[which]:.1f} %" for m, r in e["methods"].items())
         label = "fit" if args.split >= 1.0 else "validation fit"
         nl = e["nonlinear_model_fit_percent"]
-        print(f"{axis}: {label} {fits}; best {e['best']}; nonlinear model " + ("-" if nl is None else f"{nl:.1f} %"))
+        failed = "".join(f"; {m} failed ({why.split(':')[0]})" for m, why in e["failed"].items())
+        print(f"{axis}: {label} {fits}; best {e['best']}; nonlinear model " + ("-" if nl is None else f"{nl:.1f} %") + failed)
     print(f"report: {args.out / 'report.md'}")
     return 0

@@ -1,12 +1,12 @@
-"""Compiled batch kernel for the model (Numba), used by :func:`trms_sim.simulate_batch`.
+"""Compiled batch kernels for the model (Numba), used by :func:`trms_sim.simulate_batch` and the diagnosis.
 
-The kernel compiles the very same equation function as the Python and NumPy paths
-(:func:`trms_sim.equations.equations`), with :mod:`math` bound for its globals, and runs RK4 over
-every experiment of a batch in machine code. The effects that act inside the equations (thrust
-asymmetry and drift, yaw cable and stop) come in as a table of their terms, one row per experiment
-(:func:`effect_table`, from each effect's :meth:`~trms_sim.effects.Effect.kernel_terms`); an effect
-without kernel terms takes the NumPy path. Compiled code is cached beside this file, so only the
-first process pays the compile time.
+The kernels compile the very same equation function as the Python and NumPy paths
+(:func:`trms_sim.equations.equations`), with :mod:`math` bound for its globals, and run RK4 over every
+experiment of a batch in machine code. The effects that act inside the equations (thrust asymmetry and
+drift, yaw cable and stop, missing terms) come in as a table of their terms, one row per experiment
+(:func:`effect_table`, from each effect's :meth:`~trms_sim.effects.Effect.kernel_terms`); an effect without
+kernel terms takes the NumPy path. Every compiled function is defined at module level, so Numba caches
+its machine code beside this file and a new process loads it instead of compiling again.
 """
 
 from __future__ import annotations
@@ -17,30 +17,36 @@ import numpy as np
 
 from .equations import bind, equations, sign_scalar
 
-__all__ = ["available", "batch_nominal", "batch_effects", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN", "play_series",
-           "compiled_stage", "stage_kind", "rk4_step", "compiled_helpers"]
+__all__ = ["available", "batch_nominal", "batch_effects", "batch_windows", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN",
+           "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "play_series"]
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
 #: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
-#: stiffness x rest angle (N m/rad, N m), the yaw stop's limit (rad), stiffness and damping.
+#: stiffness x rest angle (N m/rad, N m), the yaw stop's limit (rad), stiffness and damping, and the
+#: coefficients of the 14 functions of the missing-term library on pitch, then on yaw (N m).
 EFFECT_COLUMNS = {"backward_gain_main": 1.0, "backward_gain_tail": 1.0, "drift_main": 0.0, "drift_tail": 0.0,
                   "drift_offset_main": 0.0, "drift_offset_tail": 0.0, "cable_stiffness": 0.0, "cable_stiffness_rest": 0.0,
                   "stop_limit": np.inf, "stop_stiffness": 0.0, "stop_damping": 0.0,
                   **{f"term_{eq}_{i}": 0.0 for eq in ("pitch", "yaw") for i in range(14)}}
 #: A table row of no effect.
 NEUTRAL_ROW = np.array(list(EFFECT_COLUMNS.values()), dtype=float)
-#: Where the missing terms' coefficients start in a table row: the 14 library functions of :mod:`trms_sim.terms`
-#: on pitch, then on yaw (N m per unit of the function).
+#: Where the missing terms' coefficients start in a table row (the order of :data:`trms_sim.terms.TERM_NAMES`).
 TERM_COLUMN = list(EFFECT_COLUMNS).index("term_pitch_0")
 N_TERM_FUNCTIONS = 14
 _ADDED = ("cable_stiffness", "cable_stiffness_rest", *(k for k in EFFECT_COLUMNS if k.startswith("term_")))  # these add up
+#: The stages a kernel runs: the nominal equations, with the effects' in-equation terms, and with missing terms too.
+STAGES = ("nominal", "effects", "terms")
 
 try:  # Numba is a pinned dependency; the NumPy path still works without it.
     import numba
+
+    def _jit(fn):
+        return numba.njit(cache=True)(fn)
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
 
-_kernels: dict[str, object] = {}  # the RK4 batch kernel of each stage kind, compiled when first needed
+    def _jit(fn):
+        return fn
 
 
 def available() -> bool:
@@ -48,6 +54,11 @@ def available() -> bool:
     return numba is not None
 
 
+_sgn = _jit(sign_scalar)
+_eq = _jit(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=_sgn))
+
+
+@_jit
 def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms of trms_sim.effects, from the table row e
     g1 = e[0] if x[4] < 0.0 else 1.0
     g2 = e[1] if x[5] < 0.0 else 1.0
@@ -61,6 +72,7 @@ def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms o
     return g1, g2, m_yaw
 
 
+@_jit
 def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torques (pitch, yaw), trms_sim.terms's order
     psi, dpsi, phi, dphi, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5]
     s, c = math.sin(psi), math.cos(psi)
@@ -74,57 +86,27 @@ def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torq
     return mp, my
 
 
-#: The compiled stages: the nominal equations, with the effects' in-equation terms, and with the missing terms too.
-STAGES = ("nominal", "effects", "terms")
-_stages: dict[str, object] = {}
+@_jit
+def stage(x, t, c, e, u1, u2, kind):  # pragma: no cover - compiled
+    """The seven derivatives at the state tuple ``x``: the nominal equations (``kind`` 0), with the effects' terms
+    of the table row ``e`` (1), and with the missing terms too (2). One function for the open-loop kernels here and
+    the closed loops of :mod:`trms_control.batch_loop`."""
+    if kind == 0:
+        return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
+    g1, g2, m_yaw = _effect_terms(x, t, e)
+    if kind == 1:
+        return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
+    mp, my = _term_torques(x, e)
+    return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, mp, m_yaw + my)
 
 
-def compiled_stage(kind: str | bool):
-    """The equations at a state tuple, compiled: ``stage(x, t, c, e, u1, u2)`` gives the 7 derivatives, with the
-    in-equation terms of the effect table row ``e`` (``"effects"``; and the missing terms: ``"terms"``) or the
-    nominal equations (``"nominal"``, ``e`` unused; ``True``/``False`` stand for effects/nominal). One function for
-    the open-loop kernels here and the closed loops of :mod:`trms_control.batch_loop`."""
-    kind = ("effects" if kind else "nominal") if isinstance(kind, bool) else kind
-    if kind not in _stages:
-        sgn = numba.njit(cache=True)(sign_scalar)
-        eq = numba.njit(cache=True)(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=sgn))
-        fx = numba.njit(cache=True)(_effect_terms)
-        tt = numba.njit(cache=True)(_term_torques)
-        if kind == "terms":
-            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with effects and missing terms
-                g1, g2, m_yaw = fx(x, t, e)
-                mp, my = tt(x, e)
-                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, mp, m_yaw + my)
-        elif kind == "effects":
-            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the equations with the effects' terms
-                g1, g2, m_yaw = fx(x, t, e)
-                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
-        else:
-            def stage(x, t, c, e, u1, u2):  # pragma: no cover - compiled; the nominal equations
-                return eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-        name = {"nominal": "stage_nominal", "effects": "stage_fx", "terms": "stage_terms"}[kind]
-        stage.__name__ = stage.__qualname__ = name
-        _stages[kind] = numba.njit(cache=True)(stage)
-    return _stages[kind]
-
-
-
-
-def stage_kind(table: np.ndarray | None) -> str:
-    """The stage a table of effect rows needs: ``nominal`` (no table, or every entry neutral), ``terms`` (a missing
-    term's coefficient somewhere), else ``effects``."""
-    if table is None:
-        return "nominal"
-    if np.any(table[:, TERM_COLUMN:TERM_COLUMN + 2 * N_TERM_FUNCTIONS] != 0.0):
-        return "terms"
-    return "effects"
-
-
+@_jit
 def _axpy(x, a, d):  # pragma: no cover - compiled; x + a d for the 7-state tuples
     return (x[0] + a * d[0], x[1] + a * d[1], x[2] + a * d[2], x[3] + a * d[3], x[4] + a * d[4], x[5] + a * d[5],
             x[6] + a * d[6])
 
 
+@_jit
 def _rk4_sum(x, h6, k1, k2, k3, k4):  # pragma: no cover - compiled; RK4's weighted sum of the four slopes
     return (x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]), x[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
             x[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]), x[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
@@ -132,7 +114,9 @@ def _rk4_sum(x, h6, k1, k2, k3, k4):  # pragma: no cover - compiled; RK4's weigh
             x[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]))
 
 
-def _store(out, b, k, x):  # pragma: no cover - compiled; one sample's state into out[b, k]
+@_jit
+def store(out, b, k, x):  # pragma: no cover - compiled
+    """One sample's state tuple into ``out[b, k]``."""
     out[b, k, 0] = x[0]
     out[b, k, 1] = x[1]
     out[b, k, 2] = x[2]
@@ -142,61 +126,72 @@ def _store(out, b, k, x):  # pragma: no cover - compiled; one sample's state int
     out[b, k, 6] = x[6]
 
 
-_helpers = None
+@_jit
+def rk4_step(x, t, h, c, e, u1, u2, kind):  # pragma: no cover - compiled
+    """One RK4 step of h (s) from the state tuple ``x`` at time t under the voltages (u1, u2): the state after it.
+    Written once for the open-loop kernels here and the closed loops of :mod:`trms_control.batch_loop`; the state
+    is a tuple of 7 floats, which stays in registers."""
+    hh = 0.5 * h
+    k1 = stage(x, t, c, e, u1, u2, kind)
+    k2 = stage(_axpy(x, hh, k1), t + hh, c, e, u1, u2, kind)
+    k3 = stage(_axpy(x, hh, k2), t + hh, c, e, u1, u2, kind)
+    k4 = stage(_axpy(x, h, k3), t + h, c, e, u1, u2, kind)
+    return _rk4_sum(x, h / 6.0, k1, k2, k3, k4)
 
 
-def compiled_helpers():
-    """``_axpy``, ``_rk4_sum`` and ``_store`` compiled once (for every kernel here and in
-    :mod:`trms_control.batch_loop`)."""
-    global _helpers
-    if _helpers is None:
-        _helpers = tuple(numba.njit(cache=True)(f) for f in (_axpy, _rk4_sum, _store))
-    return _helpers
+@_jit
+def _batch_kernel(X0, U, C, E, dt, t0, substeps, kind, out):  # pragma: no cover - compiled
+    nb, n = U.shape[0], U.shape[1]
+    h = dt / substeps
+    for b in range(nb):
+        c = C[b]
+        e = E[b]
+        x = (X0[b, 0], X0[b, 1], X0[b, 2], X0[b, 3], X0[b, 4], X0[b, 5], X0[b, 6])
+        store(out, b, 0, x)
+        for k in range(n):
+            u1 = U[b, k, 0]
+            u2 = U[b, k, 1]
+            for s in range(substeps):
+                x = rk4_step(x, t0 + k * dt + s * h, h, c, e, u1, u2, kind)
+            store(out, b, k + 1, x)
+    return out
 
 
-def rk4_step(stage, name: str):
-    """One RK4 step of ``stage`` (the equations at a state tuple and time), compiled: ``step(x, t, h, c, e,
-    u1, u2)`` gives the state after h (s). Written once for the open-loop kernels here and the closed loops
-    of :mod:`trms_control.batch_loop`; the state is a tuple of 7 floats, which stays in registers."""
-    axpy, rk4_sum, _ = compiled_helpers()
+@_jit
+def _window_kernel(X0, U, row, start, length, C, E, dt, substeps, kind, out):  # pragma: no cover - compiled
+    nb = X0.shape[0]
+    h = dt / substeps
+    for b in range(nb):
+        c = C[b]
+        e = E[b]
+        r = row[b]
+        k0 = start[b]
+        x = (X0[b, 0], X0[b, 1], X0[b, 2], X0[b, 3], X0[b, 4], X0[b, 5], X0[b, 6])
+        out[b, 0, 0] = x[0]
+        out[b, 0, 1] = x[2]
+        for k in range(length - 1):
+            u1 = U[r, k0 + k, 0]
+            u2 = U[r, k0 + k, 1]
+            for s in range(substeps):
+                x = rk4_step(x, k * dt + s * h, h, c, e, u1, u2, kind)
+            out[b, k + 1, 0] = x[0]
+            out[b, k + 1, 1] = x[2]
+    return out
 
-    def step(x, t, h, c, e, u1, u2):  # pragma: no cover - compiled
-        hh = 0.5 * h
-        k1 = stage(x, t, c, e, u1, u2)
-        k2 = stage(axpy(x, hh, k1), t + hh, c, e, u1, u2)
-        k3 = stage(axpy(x, hh, k2), t + hh, c, e, u1, u2)
-        k4 = stage(axpy(x, h, k3), t + h, c, e, u1, u2)
-        return rk4_sum(x, h / 6.0, k1, k2, k3, k4)
 
-    step.__name__ = step.__qualname__ = name
-    return numba.njit(cache=True)(step)
+def stage_kind(table: np.ndarray | None) -> str:
+    """The stage a table of effect rows needs: ``nominal`` (no table), ``terms`` (a missing term's coefficient
+    somewhere), else ``effects``."""
+    if table is None:
+        return "nominal"
+    if np.any(table[:, TERM_COLUMN:TERM_COLUMN + 2 * N_TERM_FUNCTIONS] != 0.0):
+        return "terms"
+    return "effects"
 
 
-def _rk4_kernel(stage, name: str):
-    """The RK4 loop over a batch around one ``stage``, compiled for that stage: a kernel each without a
-    run-time branch (``name`` keeps their cached machine code apart). With the state as a tuple (before:
-    arrays) it runs about 1.35 times as fast, with the same arithmetic in the same order."""
-    step = rk4_step(stage, f"step_{name}")
-    store = compiled_helpers()[2]
-
-    def kernel(X0, U, C, E, dt, t0, substeps, out):  # pragma: no cover - compiled
-        nb, n = U.shape[0], U.shape[1]
-        h = dt / substeps
-        for b in range(nb):
-            c = C[b]
-            e = E[b]
-            x = (X0[b, 0], X0[b, 1], X0[b, 2], X0[b, 3], X0[b, 4], X0[b, 5], X0[b, 6])
-            store(out, b, 0, x)
-            for k in range(n):
-                u1 = U[b, k, 0]
-                u2 = U[b, k, 1]
-                for s in range(substeps):
-                    x = step(x, t0 + k * dt + s * h, h, c, e, u1, u2)
-                store(out, b, k + 1, x)
-        return out
-
-    kernel.__name__ = kernel.__qualname__ = name
-    return numba.njit(cache=True)(kernel)
+def stage_code(table: np.ndarray | None) -> int:
+    """The ``kind`` argument of :func:`stage` for a table (0, 1, 2: see :func:`stage_kind`)."""
+    return STAGES.index(stage_kind(table))
 
 
 def effect_table(effects, b: int) -> np.ndarray | None:
@@ -217,17 +212,17 @@ def effect_table(effects, b: int) -> np.ndarray | None:
     return np.stack([table[k] for k in EFFECT_COLUMNS], axis=1)
 
 
+def _table(E: np.ndarray | None, b: int) -> np.ndarray:
+    return np.zeros((b, len(EFFECT_COLUMNS))) if E is None else np.ascontiguousarray(E, dtype=float)
+
+
 def batch_effects(X0: np.ndarray, U: np.ndarray, C: np.ndarray, E: np.ndarray | None, dt: float, t0: float,
                   substeps: int) -> np.ndarray:
     """As :func:`batch_nominal`, with the effects' terms of the table E (B, len(EFFECT_COLUMNS)) from
     :func:`effect_table` (None: none), at plant times from t0 (s)."""
-    kind = stage_kind(E)
-    if kind not in _kernels:
-        _kernels[kind] = _rk4_kernel(compiled_stage(kind), f"kernel_{kind}")
     out = np.empty((U.shape[0], U.shape[1] + 1, 7))
-    table = np.zeros((U.shape[0], len(EFFECT_COLUMNS))) if E is None else np.ascontiguousarray(E, dtype=float)
-    return _kernels[kind](np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float), table,
-                          float(dt), float(t0), int(substeps), out)
+    return _batch_kernel(np.ascontiguousarray(X0, dtype=float), U, np.ascontiguousarray(C, dtype=float), _table(E, U.shape[0]),
+                         float(dt), float(t0), int(substeps), stage_code(E), out)
 
 
 def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, substeps: int) -> np.ndarray:
@@ -238,8 +233,22 @@ def batch_nominal(X0: np.ndarray, U: np.ndarray, C: np.ndarray, dt: float, subst
     return batch_effects(X0, U, C, None, dt, 0.0, substeps)
 
 
-def _play(v: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Play (backlash) over each row of v (B, N): y_0 = v_0, y_k = clip(y_(k-1), v_k - half, v_k + half)."""
+def batch_windows(X0: np.ndarray, U: np.ndarray, row: np.ndarray, start: np.ndarray, length: int, C: np.ndarray,
+                  E: np.ndarray | None, dt: float, substeps: int = 1) -> np.ndarray:
+    """Pitch and yaw (B, length, 2), rad, of B windows of one record: member b from the state X0[b] (B, 7) at
+    sample ``start[b]`` of the voltages ``U[row[b]]`` (U: (R, N, 2) V, already clipped), with the coefficients
+    C[b] (B, 21) and the effect table E[b] (None: the nominal equations), each window's time from 0 s. The same
+    steps in the same order as :func:`batch_effects` on the windows' inputs cut out, bit for bit, without cutting
+    them out or storing the other states (the input of a window's last sample is not needed)."""
+    b = X0.shape[0]
+    out = np.empty((b, int(length), 2))
+    return _window_kernel(np.ascontiguousarray(X0, dtype=float), np.ascontiguousarray(U, dtype=float),
+                          np.ascontiguousarray(row, dtype=np.int64), np.ascontiguousarray(start, dtype=np.int64), int(length),
+                          np.ascontiguousarray(C, dtype=float), _table(E, b), float(dt), int(substeps), stage_code(E), out)
+
+
+@_jit
+def _play(v, half):  # pragma: no cover - compiled
     out = np.empty_like(v)
     for b in range(v.shape[0]):
         y = v[b, 0]
@@ -250,12 +259,6 @@ def _play(v: np.ndarray, half: np.ndarray) -> np.ndarray:
     return out
 
 
-_play_kernels: dict[str, object] = {}  # the RK4 batch kernel of each stage kind, compiled when first needed
-
-
 def play_series(v: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """:func:`_play` compiled by Numba when it is installed (the same loop in Python otherwise)."""
-    global _play_kernel
-    if _play_kernel is None:
-        _play_kernel = numba.njit(cache=True)(_play) if numba is not None else _play
-    return _play_kernel(v, half)
+    """Play (backlash) over each row of v (B, N): y_0 = v_0, y_k = clip(y_(k-1), v_k - half, v_k + half)."""
+    return _play(v, half)

@@ -100,8 +100,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     >>> ds = from_columns("example", {"t": tr.t[:-1], "u_main": u[:, 0], "u_tail": u[:, 1],
     ...                               "pitch": tr.pitch[:-1] + rng.normal(0, 1e-3, 6000), "yaw": tr.yaw[:-1] + rng.normal(0, 1e-3, 6000)})
     >>> d = diagnose(ds, parameters=False)
-    >>> d.verdict, [(f.effect, f.channel) for f in d.findings]
-    ('explained', [('dead_zone', 'main')])
+    >>> [(f.effect, f.channel, round(f.parameters["threshold_v"]["value"], 2)) for f in d.findings]
+    [('dead_zone', 'main', 0.3)]
     """
     started = time.monotonic()
     params = params or default_params()

@@ -18,9 +18,10 @@ import numpy as np
 from scipy import signal
 
 from trms_identification.datasets import Dataset
-from trms_sim import simulate_batch
+from trms_sim import fastpath, simulate_batch
 from trms_sim.effects import Effect, SensorOffset, ThrustDrift
-from trms_sim.model import clip_voltage
+from trms_sim.errors import SimulationInputError
+from trms_sim.model import clip_voltage, coefficients, cross_gain
 from trms_sim.params import ModelParams
 
 __all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms"]
@@ -139,11 +140,43 @@ class Windows:
         x0[..., 2] = self.ds.y[s, 1][None, :] - offsets[:, 1:]
         x0[..., 3] = self.rate["yaw"][s][None, :]
         x0[..., 4:] = rotor[:, s, :]
-        u_win = u_eff[:, self.idx[windows], :]  # (P, W, L, 2)
         batch_fx = [repeat_effect(e, w) for e in other]
         for e in batch_fx:
             if isinstance(e, ThrustDrift):  # its time is the record's, not the window's
                 e.time_offset_s = np.tile(self.ds.t[s] - self.ds.t[0], p_count)
+        b = p_count * w
+        table = fastpath.effect_table(batch_fx, b) if batch_fx else None
+        if batch_fx and table is None:  # an effect the compiled kernels do not know: the general batch simulation
+            return self._simulate_general(u_eff, x0, batch_fx, p_count, windows, overrides)
+        x0 = x0.reshape(b, 7)
+        if self.lock_pitch:
+            x0[:, 1] = 0.0
+        if self.lock_yaw:
+            x0[:, 3] = 0.0
+        if not np.all(np.isfinite(x0)):
+            raise SimulationInputError("x0 contains NaN or infinite values")
+        values = {k: np.full(p_count, v) for k, v in own.items()}
+        for k, v in (overrides or {}).items():
+            values[k] = np.broadcast_to(np.asarray(v, float), (p_count,))
+        c = coefficients(values, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, cross_gain=cross_gain(other))
+        C = np.repeat(np.stack([np.broadcast_to(np.asarray(v, dtype=float), (p_count,)) for v in c], axis=1), w, axis=0)
+        E = None if table is None or not np.any(table != fastpath.NEUTRAL_ROW) else table
+        if in_fx:
+            U, row = u_eff, np.repeat(np.arange(p_count), w) if u_eff.shape[0] == p_count else np.zeros(b, np.int64)
+        else:
+            U, row = self.u[None], np.zeros(b, np.int64)
+        y = fastpath.batch_windows(x0, U, row, np.tile(s, p_count), self.L, C, E, self.ds.dt)
+        pitch, yaw = y[..., 0], y[..., 1]
+        for e in batch_fx:
+            pitch, yaw = e.output_stage(pitch, yaw)
+        y = np.stack([pitch, yaw], axis=-1).reshape(p_count, w, self.L, 2)
+        return np.where(np.isfinite(y), y, 1e3)
+
+    def _simulate_general(self, u_eff: np.ndarray, x0: np.ndarray, batch_fx: list[Effect], p_count: int, windows: np.ndarray,
+                          overrides: dict[str, np.ndarray] | None) -> np.ndarray:
+        """:meth:`simulate` by :func:`trms_sim.simulate_batch` on the windows' inputs cut out (any effect)."""
+        w = windows.size
+        u_win = u_eff[:, self.idx[windows], :]  # (P, W, L, 2)
         params: Any = self.params
         if overrides:
             params = {k: np.full(p_count * w, v) for k, v in self.params.as_dict().items()}
@@ -186,9 +219,14 @@ def zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.n
 
 
 def repeat_effect(e: Effect, w: int) -> Effect:
-    """The effect with each array parameter repeated over w windows (P values -> P*w batch members)."""
-    params = {k: (np.repeat(np.asarray(v, float), w) if isinstance(v, list) else v) for k, v in e.parameters().items()}
-    return type(e)(**params)
+    """The effect with each array parameter repeated over w windows (P values -> P*w batch members; a term's
+    coefficients too)."""
+    def rep(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: rep(x) for k, x in v.items()}
+        return np.repeat(np.asarray(v, float), w) if isinstance(v, list) else v
+
+    return type(e)(**{k: rep(v) for k, v in e.parameters().items()})
 
 
 def fits(win: Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:

@@ -1,0 +1,69 @@
+"""The diagnosis on records of a plant written apart from the project's model (truth_plant.py): a fixed subset of
+the accuracy benchmark's cases, one test each (the truth drawn inside the test from the case's seed, the diagnosis
+given the record only), and the checks that the truth plant is the spec's model where both are nominal and that
+each of its effects does something."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import truth_plant
+
+from trms_identification.diagnosis import diagnose
+from trms_sim import simulate
+
+
+def test_the_truth_plant_agrees_with_the_model_where_both_are_nominal():
+    """Two implementations written apart (each its own integrator and code) of the same equations: 120 s of held
+    random voltages without noise, every state within integration error (friction smoothed over 1 mrad/s here)."""
+    exp = truth_plant.Experiment("open_loop", 120.0, 0.0, 1, quantum_rad=0.0, late_probability=0.0, rates=False)
+    data, states = truth_plant.record(truth_plant.Rig(), exp)
+    ours = simulate(data.u, 0.01, substeps=4).x[:-1]
+    assert np.max(np.abs(ours[:, 0] - states[:, 0])) < 1e-3  # pitch, rad
+    assert np.max(np.abs(ours[:, 2] - states[:, 2])) < 5e-3  # yaw, rad (it integrates)
+    assert np.max(np.abs(ours[:, 4:] - states[:, 4:])) < 1e-6  # rotor and cross-filter states
+
+
+@pytest.mark.parametrize("kind", truth_plant.KINDS)
+def test_each_effect_of_the_truth_plant_changes_the_record(kind):
+    rng = np.random.default_rng(5)
+    effect = truth_plant.draw_effect(rng, kind, 120.0)
+    exp = truth_plant.Experiment("open_loop", 120.0, 0.0, 2, quantum_rad=0.0, late_probability=0.0)
+    plain, _ = truth_plant.record(truth_plant.Rig(), exp)
+    changed, _ = truth_plant.record(truth_plant.Rig(effects=[effect]), exp)
+    assert np.max(np.abs(changed.y - plain.y)) > 0.01, f"{kind} {effect.values}"
+
+
+def test_a_rig_changed_during_the_record_changes_there():
+    rig = truth_plant.Rig(change_at_s=60.0, change={"Mg": 1.4})
+    exp = truth_plant.Experiment("open_loop", 120.0, 0.0, 3, quantum_rad=0.0, late_probability=0.0)
+    plain, _ = truth_plant.record(truth_plant.Rig(), exp)
+    changed, _ = truth_plant.record(rig, exp)
+    before, after = plain.t < 60.0, plain.t > 61.0
+    assert np.array_equal(changed.y[before], plain.y[before]) and np.max(np.abs(changed.y[after] - plain.y[after])) > 0.05
+
+
+#: Seeds of the benchmark's cases that CI runs (benchmarks/bench_diagnosis_accuracy.py draws the same cases), and the
+#: ones the diagnosis gets wrong today, with why.
+SUBSET = ()
+KNOWN_MISSES: dict[int, str] = {}
+
+
+def _cases():
+    for seed in SUBSET:
+        marks = [pytest.mark.suite]
+        if seed in KNOWN_MISSES:
+            marks.append(pytest.mark.xfail(strict=True, reason=KNOWN_MISSES[seed]))
+        yield pytest.param(seed, marks=marks, id=f"seed-{seed}")
+
+
+@pytest.mark.parametrize("seed", list(_cases()))
+def test_the_diagnosis_names_the_causes_of_an_independent_rig(seed, record_property):
+    case = truth_plant.draw_case(seed)
+    d = diagnose(case.data)  # sees the data only
+    result = truth_plant.judge(case, d)
+    rows = [(key.split(":")[0], key.split(":")[0] if how == "right" else "none") for key, how in result["causes"].items()]
+    rows += [("(extra)", key.split(":")[0]) for key in result["false"]]
+    record_property("truth_plant", {"suite": case.kind, "seed": seed, "ok": result["right"], "rows": rows, "verdict": d.verdict})
+    print(f"seed {seed} ({case.kind}): {case.describe()} -> {d.verdict} {[(f.effect, f.channel) for f in d.findings]}")
+    assert result["right"] and result["honest"], f"{case.describe()}: {result}"
