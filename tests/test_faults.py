@@ -19,3 +19,19 @@ def test_a_killed_controller_leaves_the_rotor_at_0_volt_within_the_command_timeo
     r = controller_killed(tmp_path / "controller", at_s=2.0, domain_id=domain_id)
     # command_timeout_s = 0.5 s; the time is taken at this test's client (DDS delivery and its own spin included)
     assert r["simulator_kept_running"] and 0.4 <= r["time_to_0V_s"] <= 1.25
+
+
+def test_a_link_too_slow_for_the_loop_is_caught(tmp_path, domain_id):
+    """The gateway measures the loop delay on its own clock; the controller knows its loop's delay margin (75 ms for
+    this FOPID): 50 ms each way is past it (a warning, the oscillation the fault table shows), 150 ms each way past
+    the 250 ms limit (the rotor rests); a plain link is neither."""
+    fine = link_fault(tmp_path / "none", "link: none", [], duration_s=6.0, domain_id=domain_id)
+    assert fine["loop_delay_median_s"] < 0.02 and fine["warned_after_s"] is None and fine["rested_after_s"] is None, fine
+    assert 0.05 < fine["delay_margin_s"] < 0.1, fine
+    slow = link_fault(tmp_path / "slow", "link: delay", ["--delay-ms", "50", "--jitter-ms", "5", "--seed", "1"], duration_s=6.0,
+                      domain_id=domain_id)
+    assert 0.08 < slow["loop_delay_median_s"] < 0.15, slow  # both ways, and the loop's own sample
+    assert slow["warned_after_s"] is not None and slow["warned_after_s"] < 2.0 and slow["rested_after_s"] is None, slow
+    slower = link_fault(tmp_path / "slower", "link: delay", ["--delay-ms", "150", "--jitter-ms", "5", "--seed", "1"], duration_s=6.0,
+                        domain_id=domain_id)
+    assert slower["rested_after_s"] is not None and slower["rested_after_s"] < 3.0, slower

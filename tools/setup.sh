@@ -88,7 +88,7 @@ build_interfaces() {
     -DPython3_EXECUTABLE="$VPY" -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release
   cmake --build "$build" -j "$(nproc)"
   cmake --install "$build"
-  cd / && "$VPY" -c 'from trms_interfaces.msg import RotorVoltage, PlantState, AxisSetpoint, ControllerStatus; from trms_interfaces.srv import ResetSim'
+  cd / && "$VPY" -c 'from trms_interfaces.msg import RotorVoltage, PlantState, AxisSetpoint, ControllerStatus, LinkStatus; from trms_interfaces.srv import ResetSim'
 }
 run_step trms_interfaces "$(hash_of trms_interfaces requirements)" build_interfaces
 
@@ -114,7 +114,15 @@ pkg_files=()
 for p in "${PY_PACKAGES[@]}"; do pkg_files+=("$p/setup.py" "$p/setup.cfg" "$p/package.xml"); done
 run_step python-packages "$(hash_of "${pkg_files[@]}" tools/setup.sh)" install_python_packages
 
-# --- 5. smoke check (fast, always) ------------------------------------------------------------------
+# --- 5. Foxglove's own client library, for the live view's test (npm; skipped where node is not installed) ----------
+install_foxglove_client() {
+  npm ci --no-audit --no-fund --prefix "$ROOT/tests/foxglove_client"
+}
+if command -v npm >/dev/null 2>&1 && command -v node >/dev/null 2>&1; then
+  run_step foxglove-client "$(hash_of tests/foxglove_client/package.json tests/foxglove_client/package-lock.json)" install_foxglove_client
+fi
+
+# --- 6. smoke check (fast, always) ------------------------------------------------------------------
 if ! (cd / && "$VPY" -c 'import rclpy, trms_interfaces.msg, trms_sim, trms_control, trms_identification, trms_bringup') \
     >"$LOGS/smoke.log" 2>&1; then
   fail smoke-check "$LOGS/smoke.log"

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantState.msg"
   "msg/AxisSetpoint.msg"
   "msg/ControllerStatus.msg"
+  "msg/LinkStatus.msg"
   "srv/ResetSim.srv"
   "srv/StartRecording.srv"
   "srv/StopRecording.srv"

@@ -67,6 +67,8 @@ def run_closed_loop(config: dict, out_dir: Path, *, domain_id: int | None = None
     from trms_bringup.scripting import set_parameters
     from trms_interfaces.msg import ControllerStatus, PlantState
 
+    if bag is not None and Path(bag).exists():  # the recorder would refuse it and wait; say it before anything starts
+        raise FileExistsError(f"{bag}: the bag folder exists already (remove it or record to another)")
     env = isolated_env(domain_id)
     duration = float(config["duration_s"])
     pending = sorted(actions or [], key=lambda a: a[0])

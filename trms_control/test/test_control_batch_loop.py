@@ -69,6 +69,41 @@ def test_nonlinear_population_loop_equals_the_controllers_around_the_model():
             u1_prev = u1
 
 
+def test_dead_zones_in_the_nonlinear_loop_act_between_the_command_and_the_plant():
+    """The loop's dead zones against trms_sim.effects.DeadZone applied to each command before simulate_batch."""
+    from trms_sim.effects import DeadZone
+    from trms_sim.integrate import simulate_batch
+    from trms_sim.model import coefficients
+    from trms_sim.params import default_params
+
+    dt, n = 0.01, 300
+    p = default_params()
+    trim = (p.a1, p.b1, p.Mg, p.k1, p.T10)
+    pitch = [ControllerConfig(mode=Mode.IOPID, kp=2.0, ki=0.5, kd=1.0, pitch_trim=True, trim_params=trim, dt=dt)]
+    yaw = [ControllerConfig(mode=Mode.IOPID, kp=3.0, ki=1.0, kd=2.0, yaw_decoupling=1.0, dt=dt)]
+    t = np.arange(n) * dt
+    rp, ry = np.where(t >= 0.5, 0.2, 0.0), np.where(t >= 1.0, 0.4, 0.0)
+    ff = np.array([PIDController(pitch[0]).update(r, 0.0).ff for r in rp])
+    zones = (DeadZone("main", 0.6), DeadZone("tail", 0.45))
+    states, volts = closed_loop_nonlinear(np.array(coefficients(p)), np.zeros(7), law_table(pitch), law_table(yaw), rp, ry, ff,
+                                          dt=dt, dead_zone_v=(0.6, 0.45))
+    plain, _ = closed_loop_nonlinear(np.array(coefficients(p)), np.zeros(7), law_table(pitch), law_table(yaw), rp, ry, ff, dt=dt)
+    cp, cy = PIDController(pitch[0]), PIDController(yaw[0])
+    x, u1_prev, inside = np.zeros(7), 0.0, 0
+    for k in range(n):
+        assert np.allclose(states[0, k], x, rtol=1e-9, atol=1e-12), k
+        u1 = cp.update(rp[k], x[0]).u
+        u2 = cy.update(ry[k], x[2], u_main=u1_prev).u
+        assert volts[0, k] == pytest.approx([u1, u2], rel=1e-9, abs=1e-12)  # the commands, before the dead zones
+        u = np.array([[[u1, u2]]])
+        for z in zones:
+            u = z.input_stage(u, t[k])
+        inside += int(0.0 < abs(u1) < 0.6 or 0.0 < abs(u2) < 0.45)
+        x = simulate_batch(u, dt=dt, x0=x[None, :]).x[0, 1]
+        u1_prev = u1
+    assert inside > 0 and np.max(np.abs(states[0, :, 2] - plain[0, :, 2])) > 1e-3  # the zones were met and changed the run
+
+
 def test_batch_cost_counts_invalid_and_diverging_candidates_as_failures():
     wide = ControllerConfig(derivative_on_measurement=True, u_min=-1e12, u_max=1e12)  # no limit: an unstable loop diverges
     problem = TuningProblem(LoopModel(models()["elevation"], 0.01), mode="fopid", criterion="itae", horizon_s=20.0,

@@ -49,7 +49,7 @@ def test_bad_problems_are_refused_with_the_name(kwargs, message):
 def test_an_effect_outside_the_equations_is_refused_before_the_search(tmp_path, capsys):
     model = tmp_path / "extended.yaml"
     model.write_text(yaml.safe_dump({"base": "feedback_33_220", "parameters": {},
-                                     "effects": {"dead_zone": {"channel": "main", "threshold_v": 0.2}}}))
+                                     "effects": {"backlash": {"channel": "main", "width_v": 0.2}}}))
     assert main(["--model-file", str(model), "--iterations", "1", "--population", "2", "--quiet", "--out", str(tmp_path)]) == 2
     assert "only effects acting inside the equations" in capsys.readouterr().err
 

@@ -215,8 +215,9 @@ def _sane(x):  # pragma: no cover - compiled; every state finite and below 1e6 (
 
 
 @_jit
-def _nonlinear(x0, C, E, dt, substeps, kind, rp, ry, ffp, lp, ly, dom_p, dom_y, states, volts):  # pragma: no cover - compiled
-    """The closed loops around the compiled RK4 step of the plant (:func:`trms_sim.fastpath.rk4_step`)."""
+def _nonlinear(x0, C, E, dt, substeps, kind, rp, ry, ffp, lp, ly, dom_p, dom_y, dead, states, volts):  # pragma: no cover - compiled
+    """The closed loops around the compiled RK4 step of the plant (:func:`trms_sim.fastpath.rk4_step`); ``dead``: the
+    rotors' dead zones (V), between the command and the plant."""
     scp, ipp, dep, gap, inp = lp
     scy, ipy, dey, gay, iny = ly
     nb, n = volts.shape[0], volts.shape[1]
@@ -244,6 +245,10 @@ def _nonlinear(x0, C, E, dt, substeps, kind, rp, ry, ffp, lp, ly, dom_p, dom_y, 
             volts[b, k, 0] = u1
             volts[b, k, 1] = u2
             u1_prev = u1
+            if dead[0] > 0.0:
+                u1 = max(u1 - dead[0], 0.0) if u1 > 0.0 else min(u1 + dead[0], 0.0)
+            if dead[1] > 0.0:
+                u2 = max(u2 - dead[1], 0.0) if u2 > 0.0 else min(u2 + dead[1], 0.0)
             for s in range(substeps):
                 x = _rk4_step(x, k * dt + s * h, h, C, E, u1, u2, kind)
             if not _sane(x):
@@ -267,14 +272,16 @@ def closed_loop_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, laws: LawTab
 
 def closed_loop_nonlinear(params_row: np.ndarray, x0: np.ndarray, pitch: LawTable, yaw: LawTable, r_pitch: np.ndarray,
                           r_yaw: np.ndarray, ff_pitch: np.ndarray, *, dt: float, substeps: int = 1,
-                          effect_row: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                          effect_row: np.ndarray | None = None, dead_zone_v: tuple[float, float] = (0.0, 0.0)
+                          ) -> tuple[np.ndarray, np.ndarray]:
     """States (B, n, 7) and voltages (B, n, 2) of every candidate pair (pitch law b, yaw law b) around the nonlinear model.
 
     ``params_row`` is the model's packed parameters (:func:`trms_sim.model.pack` of one parameter set),
     ``x0`` the initial 7-state, ``r_*`` the set-points (rad) and ``ff_pitch`` the pitch trim (V) at
     each sample; the yaw law's decoupling acts on the previous main command (as the state the node
     hears carries it). ``effect_row``: the in-equation effects' table row
-    (:func:`trms_sim.fastpath.effect_table`), None for the nominal equations.
+    (:func:`trms_sim.fastpath.effect_table`), None for the nominal equations; ``dead_zone_v``: the main and tail
+    rotors' dead zones (V) between the commands (the voltages returned) and the plant.
     """
     if pitch.size != yaw.size:
         raise ValueError(f"pitch and yaw need as many candidates, got {pitch.size} and {yaw.size}")
@@ -291,5 +298,5 @@ def closed_loop_nonlinear(params_row: np.ndarray, x0: np.ndarray, pitch: LawTabl
     ly = (yaw.scalars, yaw.ipre, yaw.der, yaw.gains, yaw.integ)
     _nonlinear(np.ascontiguousarray(x0, float), np.ascontiguousarray(params_row, float), e, float(dt), int(substeps), kind,
                np.ascontiguousarray(r_pitch, float), np.ascontiguousarray(r_yaw, float), np.ascontiguousarray(ff_pitch, float),
-               lp, ly, pitch.derivative_on_measurement, yaw.derivative_on_measurement, states, volts)
+               lp, ly, pitch.derivative_on_measurement, yaw.derivative_on_measurement, np.asarray(dead_zone_v, float), states, volts)
     return states, volts

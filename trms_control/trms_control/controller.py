@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+import numpy as np
+
 from .fractional import DiscreteFilter, discretize, oustaloup
 
 __all__ = ["Mode", "AntiWindup", "Method", "ControllerConfig", "ControllerConfigError", "ControlOutput", "PIDController"]
@@ -167,6 +169,10 @@ class _Tustin:
     def reset(self, x: float, y: float) -> None:
         self.s = self.b1 * x - self.a1 * y
 
+    def freqresp(self, zi: np.ndarray) -> np.ndarray:
+        """Response at ``zi = exp(-j w dt)``."""
+        return (self.b0 + self.b1 * zi) / (1.0 + self.a1 * zi)
+
 
 def _filtered_derivative(tf: float, dt: float) -> _Tustin:
     """Tustin of s / (tf s + 1)."""
@@ -212,6 +218,14 @@ class _Chain:
         for f in self.exact:
             x = f.step(x)
         return x
+
+    def freqresp(self, w: np.ndarray, dt: float) -> np.ndarray:
+        """Response of the chain at w (rad/s), as it runs (z = exp(j w dt))."""
+        zi = np.exp(-1j * w * dt)
+        h = self.frac.freqresp(w) if self.frac is not None else np.ones(w.shape, dtype=complex)
+        for f in self.exact:
+            h = h * f.freqresp(zi)
+        return h
 
     def reset(self, x: float) -> None:
         """Steady state for a constant input x (derivatives at rest, integrators at zero)."""
@@ -276,6 +290,16 @@ class PIDController:
         self._int_pre.reset(e)
         self._der.reset(d_in)
         self._bumpless = self._last is not None
+
+    def frequency_response(self, w: np.ndarray) -> np.ndarray:
+        """The law's linear response from the error to the output at w (rad/s): ``kp + ki I(z) + kd D(z)``, the
+        discrete filters as they run (``z = exp(j w dt)``); with the derivative on the measurement it is the same
+        in the feedback loop. Limits, anti-windup and feed-forward are not in it."""
+        cfg = self.config
+        w = np.asarray(w, dtype=float)
+        zi = np.exp(-1j * w * cfg.dt)
+        i = self._int.freqresp(zi) * self._int_pre.freqresp(w, cfg.dt)
+        return cfg.kp + cfg.ki * i + cfg.kd * self._der.freqresp(w, cfg.dt)
 
     @property
     def last(self) -> ControlOutput | None:

@@ -152,17 +152,25 @@ class NonlinearProblem:
         rp, ry = self.profile.series("pitch", t), self.profile.series("yaw", t)
         p = self._params()
         ff = np.array([_trim_voltage(r, (p.a1, p.b1, p.Mg, p.k1, p.T10)) for r in rp])
-        effects = list(self.effects)
+        dead = [0.0, 0.0]
+        effects = []
+        for e in self.effects:  # a dead zone sits between the command and the plant: the loop takes it apart
+            if e.name == "dead_zone":
+                dead[e.i] = float(e.threshold_v)
+            else:
+                effects.append(e)
         row = None
         if effects:
             table = fastpath.effect_table(effects, 1)
             if table is None or any(type(e).input_stage is not _base_input_stage() for e in effects):
                 names = ", ".join(e.name for e in effects)
                 raise ValueError(f"effects {names}: only effects acting inside the equations (thrust asymmetry or drift, "
-                                 f"yaw cable, yaw stop, cross coupling) can be tuned against in closed loop")
+                                 f"yaw cable, yaw stop, cross coupling, missing terms) and dead zones can be tuned against "
+                                 f"in closed loop")
             row = table[0]
         c = np.array(coefficients(p, cross_gain=cross_gain(effects)), dtype=float)
-        states, volts = closed_loop_nonlinear(c, np.zeros(7), lp, ly, rp, ry, ff, dt=self.dt, substeps=self.substeps, effect_row=row)
+        states, volts = closed_loop_nonlinear(c, np.zeros(7), lp, ly, rp, ry, ff, dt=self.dt, substeps=self.substeps, effect_row=row,
+                                              dead_zone_v=(dead[0], dead[1]))
         return states, volts, ok
 
     def batch_cost(self, X: np.ndarray) -> np.ndarray:

@@ -32,7 +32,8 @@ def _status(k: int, reason: str):
     T, H, CS = (ts.types[n] for n in ("builtin_interfaces/msg/Time", "std_msgs/msg/Header", "trms_interfaces/msg/ControllerStatus"))
     msg = CS(header=H(stamp=T(sec=k // 100, nanosec=(k % 100) * 10_000_000), frame_id=""), axis=0, mode="fopid", setpoint=0.2,
              measurement=0.01 * k, error=0.2 - 0.01 * k, output=1.0, output_unsaturated=1.5, p_term=0.1, i_term=0.2, d_term=0.3,
-             ff_term=0.4, saturated=k % 2 == 0, active=True, reason=reason, skipped_samples=k)
+             ff_term=0.4, saturated=k % 2 == 0, active=True, reason=reason, skipped_samples=k,
+             loop_delay_s=0.001 * k, delay_margin_s=0.1, warning="slow link" if k % 7 == 0 else "")
     return ts.serialize_cdr(msg, "trms_interfaces/msg/ControllerStatus")
 
 
@@ -59,6 +60,7 @@ def test_written_bag_reads_back_through_rosbags_and_the_fast_decoder(tmp_path, s
     assert np.allclose(st["bag_t"], st["t"])  # stamped with the header stamp (plant time)
     cs = got["/trms/controller/pitch/status"]
     assert np.array_equal(cs["measurement"], 0.01 * np.arange(300)) and np.array_equal(cs["saturated"], np.arange(300) % 2 == 0)
+    assert np.allclose(cs["loop_delay_s"], 0.001 * np.arange(300))  # the fields after the strings decode too
     assert experiment_metadata(bag) == {"rig": "bench", "profile": "step 0 -> 0.2"}
     assert got["/trms/setpoint/pitch"]["bag_t"].size == 0
 

@@ -57,6 +57,7 @@ DEFAULT_TOPICS: dict[str, str] = {
     "/trms/setpoint/yaw": "trms_interfaces/msg/AxisSetpoint",
     "/trms/controller/pitch/status": "trms_interfaces/msg/ControllerStatus",
     "/trms/controller/yaw/status": "trms_interfaces/msg/ControllerStatus",
+    "/trms/link": "trms_interfaces/msg/LinkStatus",
     "/clock": "rosgraph_msgs/msg/Clock",
 }
 EXPERIMENT_KEY = "trms_experiment"

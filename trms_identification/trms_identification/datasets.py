@@ -11,6 +11,7 @@ missing column, a non-numeric or NaN value, or a time axis that goes backwards i
 from __future__ import annotations
 
 import csv
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,12 +39,15 @@ class DataReport:
     gaps: list[tuple[float, float]] = field(default_factory=list)  # (start, end) s of stretches > 1.5 periods, from the start
     resampled: bool = False
     start_s: float = 0.0  # the source's first time stamp, s (the dataset's times count from it)
+    jitter_s: float = 0.0  # taken as samples of a fixed grid: the largest distance of a stamp from its slot, s
 
     def summary(self) -> str:
         gaps = ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in self.gaps[:5]) or "none"
         start = f"; times from its first stamp ({self.start_s:.3f} s)" if self.start_s else ""
+        how = "resampled" if self.resampled else (f"stamps within {self.jitter_s * 1e3:.1f} ms of a fixed grid: taken as its samples"
+                                                  if self.jitter_s else "not resampled")
         return (f"{self.source}: {self.samples} samples at {1.0 / self.source_dt_s:.1f} Hz{start}; duplicates {self.duplicates}; "
-                f"gaps {gaps}{' (and more)' if len(self.gaps) > 5 else ''}; {'resampled' if self.resampled else 'not resampled'}")
+                f"gaps {gaps}{' (and more)' if len(self.gaps) > 5 else ''}; {how}")
 
 
 @dataclass(frozen=True)
@@ -153,9 +157,22 @@ def from_columns(src: str, cols: dict[str, np.ndarray], *, dt: float = 0.01,
     gaps = [(float(t[i]), float(t[i + 1])) for i in gap_idx]
     do_resample = abs(src_dt - dt) > 1e-9 or bool(gaps) or bool(np.any(np.abs(np.diff(t) - src_dt) > 1e-6 * src_dt + 1e-9))
     data_cols = {k: v for k, v in cols.items() if k != "t"}
+    jitter = 0.0
+    if do_resample and not gaps:
+        # a rig sampled at a fixed rate and stamped on arrival: every sample one period after the one before, its stamp
+        # off its slot by the link's jitter. Taken as the grid's samples, not interpolated (interpolation between
+        # jittered stamps blurs the encoder's counts and mixes neighbouring samples)
+        k = np.arange(t.size)
+        slope = float(np.median(np.diff(t)))
+        offset = float(np.median(t - slope * k))  # robust: a late first stamp (a link still starting) does not move it
+        jitter = float(np.max(np.abs(t - (offset + slope * k))))
+        if abs(slope / dt - 1.0) < 1e-3 and jitter < 1.5 * dt:  # no sample nearer another's slot than its own
+            t, do_resample = k * dt, False
+        else:
+            jitter = 0.0
     if do_resample:
-        t, data_cols = resample(t, data_cols, dt, held=("u_main", "u_tail"))
-    report = DataReport(src, int(keep.sum()), src_dt, duplicates, gaps, do_resample, start)
+        t, data_cols = resample(t, data_cols, dt, held=("u_main", "u_tail", *SETPOINT_TOPICS))  # set-points are held too
+    report = DataReport(src, int(keep.sum()), src_dt, duplicates, gaps, do_resample, start, jitter)
     u = np.column_stack([data_cols["u_main"], data_cols["u_tail"]])
     y = np.column_stack([data_cols["pitch"], data_cols["yaw"]])
     extras = {k: v for k, v in data_cols.items() if k not in REQUIRED_COLUMNS}
@@ -202,9 +219,7 @@ def load_bag(path: str | Path, *, dt: float = 0.01, state_topic: str = STATE_TOP
             cols[name] = np.where(idx >= 0, sp["value"][np.clip(idx, 0, None)], np.nan)
     ds = from_columns(str(p), cols, dt=dt, rows=lambda a, b: f"{state_topic} message{'' if a == b else 's'} {a}"
                       + ("" if a == b else f"-{b}"))
-    object.__setattr__(ds, "report", DataReport(ds.report.source, ds.report.samples, ds.report.source_dt_s,
-                                               ds.report.duplicates + int(np.sum(~keep)), ds.report.gaps, ds.report.resampled,
-                                               ds.report.start_s))
+    object.__setattr__(ds, "report", dataclasses.replace(ds.report, duplicates=ds.report.duplicates + int(np.sum(~keep))))
     return ds
 
 

@@ -18,3 +18,7 @@ bool saturated         # the output hit a limit
 bool active            # false while the controller holds 0 V (no valid data, timeout)
 string reason          # why it is inactive, or empty
 uint32 skipped_samples # state messages skipped (non-finite, late, out of order) since start
+float64 loop_delay_s    # the link's loop delay the bridge last reported, s (NaN: no link, e.g. the simulator)
+float64 delay_margin_s  # the delay this loop takes before it goes unstable (phase margin / crossover of the
+                        # linearised loop, trms_control.margins), s; computed when the gains change
+string warning          # while the loop runs: why it may not hold (the link's delay past the margin); empty otherwise

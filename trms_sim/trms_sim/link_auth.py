@@ -95,11 +95,15 @@ class Verifier:
         self._seen = 0  # bit i: counter highest - i was taken
         self.unauthenticated = self.replayed = self.stale = 0
 
-    def open(self, data: bytes, size: int) -> bytes:
-        """The datagram inside ``data`` (``size`` bytes without the trailer); AuthError (counted) if it is not taken."""
-        if len(data) != size + TRAILER_SIZE:
+    def open(self, data: bytes, size: int | tuple[int, ...]) -> bytes:
+        """The datagram inside ``data`` (``size`` bytes without the trailer, or one of the sizes of a tuple: the
+        protocol's versions); AuthError (counted) if it is not taken."""
+        sizes = (size,) if isinstance(size, int) else tuple(size)
+        if len(data) - TRAILER_SIZE not in sizes:
             self.unauthenticated += 1
-            raise AuthError("unauthenticated", f"{len(data)} bytes, expected {size + TRAILER_SIZE} with the authentication trailer")
+            expected = " or ".join(str(s + TRAILER_SIZE) for s in sizes)
+            raise AuthError("unauthenticated", f"{len(data)} bytes, expected {expected} with the authentication trailer")
+        size = len(data) - TRAILER_SIZE
         body, c, tag = data[:size], data[size:size + _COUNTER.size], data[size + _COUNTER.size:]
         if not hmac.compare_digest(tag, hmac.new(self._key, self._label + body + c, hashlib.sha256).digest()):
             self.unauthenticated += 1

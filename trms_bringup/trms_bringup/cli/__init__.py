@@ -37,6 +37,8 @@ VERBS: dict[str, tuple[str, str, str] | dict[str, tuple[str, str, str]]] = {
         "emulator": ("trms_sim.emulator", "main", "a rig's UDP gateway in software (any model file)"),
         "proxy": ("trms_sim.udp_proxy", "main", "drop, delay and reorder datagrams between the bridge and the gateway"),
     },
+    "compare": ("trms_bringup.studies.compare", "main", "one experiment in MIL and on the rig (HIL) side by side, what the "
+                "simulation got wrong, and optionally the retune on the rig"),
     "faults": ("trms_bringup.studies.faults", "main", "the fault study: link loss, delay, reordering, killed processes"),
     "thesis": {
         "table": ("trms_control.thesis_table", "main", "the thesis's IOPID tables beside what their gains give"),

@@ -219,7 +219,18 @@ trms_bridge:
       default: ''
       read_only: true
       description: 'Shared key of the link (HMAC-SHA256; mode 0600); empty: not authenticated'
+    protocol_version:
+      type: integer
+      default: 2
+      read_only: true
+      description: 'Version of the gateway''s protocol: 2 (the loop delay measured) or 1 (a gateway built for version 1)'
+      range:
+      - 1
+      - 2
   publishers:
+  - topic: /trms/link
+    type: trms_interfaces/msg/LinkStatus
+    qos: reliable, transient_local, keep_last 1000
   - topic: /trms/state
     type: trms_interfaces/msg/PlantState
     qos: reliable, transient_local, keep_last 1000
@@ -358,6 +369,14 @@ trms_pitch_controller:
       default: 0.0
       read_only: false
       description: Feed-forward -k * u_main on the tail channel, V/V
+    delay_limit_s:
+      type: double
+      default: 0.25
+      read_only: false
+      description: A link whose loop delay is past this (s) rests the rotor
+      range:
+      - 0.001
+      - 60.0
   publishers:
   - topic: /trms/controller/pitch/status
     type: trms_interfaces/msg/ControllerStatus
@@ -366,6 +385,9 @@ trms_pitch_controller:
     type: trms_interfaces/msg/RotorVoltage
     qos: reliable, transient_local, keep_last 1000
   subscriptions:
+  - topic: /trms/link
+    type: trms_interfaces/msg/LinkStatus
+    qos: reliable, volatile, keep_last 50
   - topic: /trms/setpoint/pitch
     type: trms_interfaces/msg/AxisSetpoint
     qos: reliable, volatile, keep_last 50
@@ -503,6 +525,14 @@ trms_yaw_controller:
       default: 0.0
       read_only: false
       description: Feed-forward -k * u_main on the tail channel, V/V
+    delay_limit_s:
+      type: double
+      default: 0.25
+      read_only: false
+      description: A link whose loop delay is past this (s) rests the rotor
+      range:
+      - 0.001
+      - 60.0
   publishers:
   - topic: /trms/controller/yaw/status
     type: trms_interfaces/msg/ControllerStatus
@@ -511,6 +541,9 @@ trms_yaw_controller:
     type: trms_interfaces/msg/RotorVoltage
     qos: reliable, transient_local, keep_last 1000
   subscriptions:
+  - topic: /trms/link
+    type: trms_interfaces/msg/LinkStatus
+    qos: reliable, volatile, keep_last 50
   - topic: /trms/setpoint/yaw
     type: trms_interfaces/msg/AxisSetpoint
     qos: reliable, volatile, keep_last 50
@@ -586,6 +619,7 @@ trms_recorder:
       - /trms/setpoint/yaw
       - /trms/controller/pitch/status
       - /trms/controller/yaw/status
+      - /trms/link
       - /clock
       read_only: true
       description: Topics to record (absolute names)
@@ -657,6 +691,9 @@ trms_recorder:
     qos: reliable, transient_local, keep_all
   - topic: /trms/controller/yaw/status
     type: trms_interfaces/msg/ControllerStatus
+    qos: reliable, transient_local, keep_all
+  - topic: /trms/link
+    type: trms_interfaces/msg/LinkStatus
     qos: reliable, transient_local, keep_all
   - topic: /trms/rotor_voltage
     type: trms_interfaces/msg/RotorVoltage
@@ -760,6 +797,9 @@ trms_live_view:
     qos: best_effort, volatile, keep_last 100
   - topic: /trms/controller/yaw/status
     type: trms_interfaces/msg/ControllerStatus
+    qos: best_effort, volatile, keep_last 100
+  - topic: /trms/link
+    type: trms_interfaces/msg/LinkStatus
     qos: best_effort, volatile, keep_last 100
   - topic: /trms/rotor_voltage
     type: trms_interfaces/msg/RotorVoltage

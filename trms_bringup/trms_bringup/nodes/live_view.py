@@ -4,7 +4,8 @@
     python -m trms_bringup.nodes.live_view --ros-args -p port:=8765
 
 Serves the TRMS topics (``/trms/state``, ``/trms/rotor_voltage``, ``/trms/setpoint/pitch|yaw``,
-``/trms/controller/pitch|yaw/status``) as JSON channels with their JSON schemas, stamped with the
+``/trms/controller/pitch|yaw/status``, the link's ``/trms/link``) as JSON channels with their JSON schemas
+(NaN as null), stamped with the
 messages' header stamps, and the controllers' tunable parameters through the server's parameter
 capability, as ``/trms_pitch_controller.kp`` and so on: a read asks the node's parameter service, a
 write goes to the node's ``set_parameters`` and a refusal comes back as the unchanged value and an
@@ -12,13 +13,15 @@ error status naming the node's reason. ``/tf`` carries the beam's yaw and pitch 
 (``foxglove.FrameTransforms``) and the server hands out the beam's URDF at
 ``package://trms_bringup/urdf/trms.urdf``, so the 3D panel shows the beam move. Binds to 127.0.0.1
 unless ``host`` says otherwise; a port in use stops the node at start with the reason.
-``trms_bringup/data/foxglove_layout.json`` is a layout
-with the plots of pitch, yaw, set-points and voltages.
+A controller's warning (the link's loop delay past its loop's delay margin) or rest (past its limit)
+becomes a server status (warning or error) every client shows until it clears.
+``trms_bringup/data/foxglove_layout.json`` is a layout with the plots of pitch, yaw, set-points and voltages.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import threading
 from typing import Any
 
@@ -38,21 +41,31 @@ TOPICS = {
     "/trms/setpoint/yaw": ("trms_interfaces/msg/AxisSetpoint", ("axis", "value")),
     "/trms/controller/pitch/status": ("trms_interfaces/msg/ControllerStatus", ("mode", "setpoint", "measurement", "error", "output",
                                                                                "p_term", "i_term", "d_term", "ff_term", "saturated",
-                                                                               "active", "reason")),
+                                                                               "active", "reason", "loop_delay_s", "delay_margin_s",
+                                                                               "warning")),
     "/trms/controller/yaw/status": ("trms_interfaces/msg/ControllerStatus", ("mode", "setpoint", "measurement", "error", "output",
                                                                              "p_term", "i_term", "d_term", "ff_term", "saturated",
-                                                                             "active", "reason")),
+                                                                             "active", "reason", "loop_delay_s", "delay_margin_s",
+                                                                             "warning")),
+    "/trms/link": ("trms_interfaces/msg/LinkStatus", ("measurement_age_s", "loop_delay_s", "protocol_version", "measurements",
+                                                      "lost_measurements", "late_measurements", "bad_datagrams", "unauthenticated")),
 }
 #: nodes whose parameters the live view offers (Foxglove's Parameters panel)
 PARAMETER_NODES = ("/trms_pitch_controller", "/trms_yaw_controller")
 TUNABLE = ("kp", "ki", "kd", "lambda", "mu", "mode", "yaw_decoupling", "u_min", "u_max")
 
 
+def _finite(v: Any) -> Any:
+    """JSON has no NaN: a float that is not finite (a delay not known) is served as null."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
 def _schema(msgtype: str, fields: tuple[str, ...], sample: Any) -> dict[str, Any]:
     props: dict[str, Any] = {"t": {"type": "number", "description": "header stamp, s"}}
     for f in fields:
         v = getattr(sample, f)
-        kind = "boolean" if isinstance(v, bool) else "integer" if isinstance(v, int) else "number" if isinstance(v, float) else "string"
+        kind = "boolean" if isinstance(v, bool) else "integer" if isinstance(v, int) else ["number", "null"] if isinstance(v, float) \
+            else "string"
         props[f] = {"type": kind}
     return {"type": "object", "title": msgtype, "properties": props}
 
@@ -70,6 +83,7 @@ class LiveView(Node):
         port = declare(self, "port", 8765, "WebSocket port (0: any free one, logged)", read_only=True, int_range=(0, 65535))
         self._lock = threading.Lock()
         self.channels: dict[str, Any] = {}
+        self._alerts: dict[str, str] = {}  # status topic -> the alert shown for it (empty: none)
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)  # matches reliable and best-effort publishers
         for topic, (msgtype, fields) in TOPICS.items():
             cls = _ros_type(msgtype)
@@ -81,28 +95,58 @@ class LiveView(Node):
 
         self.tf = FrameTransformsChannel("/tf")  # the beam's joints, for the 3D panel with the shipped URDF
         self._params = _ParameterBridge(self)
-        try:
-            self.server = foxglove.start_server(name="trms", host=host, port=port, server_listener=self._params,
+        from trms_bringup.foxglove_front import SubprotocolFront
+
+        try:  # the SDK's server on loopback, behind a front that answers both names of the protocol (foxglove_front)
+            self.server = foxglove.start_server(name="trms", host="127.0.0.1", port=0, server_listener=self._params,
                                                 capabilities=[foxglove.Capability.Parameters], asset_handler=_asset)
-        except Exception as exc:  # the SDK raises its own error for a port in use
+        except Exception as exc:  # the SDK raises its own error
+            raise ValueError(f"live view: cannot start the WebSocket server ({exc})") from None
+        try:
+            self.front = SubprotocolFront(host, port, self.server.port)
+        except OSError as exc:
+            self.server.stop()
             raise ValueError(f"live view: cannot serve on {host}:{port} ({exc})") from None
         self._params.server = self.server
-        self.get_logger().info(f"live view on ws://{host}:{self.server.port} (open it in Foxglove; "
-                               f"parameters of {', '.join(PARAMETER_NODES)} in its Parameters panel)")
+        self.get_logger().info(f"live view on ws://{host}:{self.front.port} (open it in Foxglove or Lichtblick, subprotocol "
+                               f"foxglove.sdk.v1 or foxglove.websocket.v1; parameters of {', '.join(PARAMETER_NODES)} in the "
+                               "Parameters panel)")
 
     def _forward(self, topic: str, fields: tuple[str, ...]):
         channel = self.channels[topic]
         joints = topic == "/trms/state"
 
+        status = topic.startswith("/trms/controller/")
+
         def cb(msg: Any) -> None:
             t = seconds_from_stamp(msg.header.stamp)
-            data = {"t": t, **{f: getattr(msg, f) for f in fields}}
+            data = {"t": t, **{f: _finite(getattr(msg, f)) for f in fields}}
             channel.log(data, log_time=int(t * 1e9))
+            if status:
+                self._alert(topic, msg)
             if joints:
                 self.tf.log(frame_transforms(msg.pitch, msg.yaw, msg.header.stamp.sec, msg.header.stamp.nanosec), log_time=int(t * 1e9))
         return cb
 
+    def _alert(self, topic: str, msg: Any) -> None:
+        """A controller's warning (the link's delay past its loop's margin) or its rest on the link, as the server's status:
+        Foxglove shows it to every client until it clears."""
+        rest = not msg.active and "loop delay" in msg.reason
+        text = msg.reason if rest else msg.warning
+        if text == self._alerts.get(topic, ""):
+            return
+        axis = topic.split("/")[3]
+        if text:
+            import foxglove
+
+            level = foxglove.StatusLevel.Error if rest else foxglove.StatusLevel.Warning
+            self.server.publish_status(f"{axis} controller: {text}", level, f"link-{axis}")
+        else:
+            self.server.remove_status([f"link-{axis}"])
+        self._alerts[topic] = text
+
     def destroy_node(self) -> None:
+        self.front.stop()
         self.server.stop()
         self._params.close()
         super().destroy_node()

@@ -7,9 +7,10 @@ would ask about: how far the loop got from its set-point, how long until the rot
 what data was lost.
 
 - **link faults**: the hardware bridge drives the rig emulator (yaw locked, pitch held at 0.2 rad by
-  a FOPID) through :mod:`trms_sim.udp_proxy`, which drops 1-20 %, delays 10-50 ms or reorders 5 % of
-  the datagrams in both directions; RMS and largest pitch error over the run's second half, and the
-  measurements the bridge counted lost;
+  a FOPID) through :mod:`trms_sim.udp_proxy`, which drops 1-20 %, delays 10-150 ms or reorders 5 % of
+  the datagrams in both directions; RMS and largest pitch error over the run's second half, the
+  measurements the bridge counted lost, the loop delay the gateway measured against the loop's delay
+  margin, and when the controller warned (past the margin) or rested the rotors (past its limit);
 - **gateway killed** (SIGKILL mid-run): the time until the bridge reports the silence;
 - **bridge killed** (SIGKILL mid-run): the time until the emulator's own watchdog puts the rotors at rest;
 - **controller killed** (SIGKILL mid-run, simulator in real time): the time until the plant's state
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import signal
 import subprocess
@@ -54,7 +56,7 @@ class _Client:
         import rclpy
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        from trms_interfaces.msg import PlantState
+        from trms_interfaces.msg import ControllerStatus, PlantState
         from trms_sim.nodes.executor import LeanExecutor
 
         self.ctx = rclpy.Context()
@@ -63,8 +65,14 @@ class _Client:
         self.executor = LeanExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.rows: list[tuple[float, float, float]] = []
-        self.node.create_subscription(PlantState, "trms/state", lambda m: self.rows.append((time.monotonic(), m.pitch, m.u_main)),
-                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(PlantState, "trms/state", lambda m: self.rows.append((time.monotonic(), m.pitch, m.u_main)), qos)
+        # the pitch controller's word on the link: (wall time, loop delay s, delay margin s, warning, resting)
+        self.status: list[tuple[float, float, float, str, bool]] = []
+        self.node.create_subscription(
+            ControllerStatus, "trms/controller/pitch/status",
+            lambda m: self.status.append((time.monotonic(), m.loop_delay_s, m.delay_margin_s, m.warning,
+                                          not m.active and "delay" in m.reason)), qos)
 
     def spin(self, seconds: float, until: Any = None) -> None:
         end = time.monotonic() + seconds
@@ -135,12 +143,20 @@ def link_fault(folder: Path, label: str, proxy_args: list[str], duration_s: floa
     rows = np.array(client.rows)
     half = rows[rows[:, 0] > t0 + duration_s / 2]
     err = half[:, 1] - SETPOINT
+    start = rows[0, 0]  # the loop's first state: the link is faulty from there on
+    status = client.status
+    warned = next((w for w, _, _, text, rest in status if text or rest), None)
+    rested = next((w for w, _, _, _, rest in status if rest), None)
+    delays = np.array([d for _, d, _, _, _ in status if math.isfinite(d)])
+    margin = next((m for _, _, m, _, _ in reversed(status) if math.isfinite(m)), math.nan)
     log = graph.log_text("rig")
     m = re.search(r"bridge stopped: (\d+) measurements, (-?\d+) lost, \d+ bad datagrams, (\d+) late", log)
     proxy_line = (folder / "proxy.log").read_text().strip().splitlines()[-1] if proxy is not None else ""
     return {"fault": label, "injected": " ".join(proxy_args) or "none", "rms_error_rad": float(np.sqrt(np.mean(err ** 2))),
             "max_error_rad": float(np.max(np.abs(err))), "measurements": int(m.group(1)) if m else 0,
-            "lost_measurements": int(m.group(2)) if m else -1, "late_measurements": int(m.group(3)) if m else -1, "proxy": proxy_line}
+            "lost_measurements": int(m.group(2)) if m else -1, "late_measurements": int(m.group(3)) if m else -1, "proxy": proxy_line,
+            "loop_delay_median_s": float(np.median(delays)) if delays.size else math.nan, "delay_margin_s": margin,
+            "warned_after_s": None if warned is None else warned - start, "rested_after_s": None if rested is None else rested - start}
 
 
 def gateway_killed(folder: Path, at_s: float = 6.0, domain_id: int | None = None) -> dict[str, Any]:
@@ -260,6 +276,12 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         if "rms_error_rad" in r:
             did = f"pitch error RMS {r['rms_error_rad'] * 1e3:.1f} mrad, largest {r['max_error_rad'] * 1e3:.1f} mrad (set-point 0.2 rad)"
+            if math.isfinite(r.get("loop_delay_median_s", math.nan)):
+                did += f"; loop delay {r['loop_delay_median_s'] * 1e3:.0f} ms (margin {r['delay_margin_s'] * 1e3:.0f} ms)"
+            if r.get("rested_after_s") is not None:
+                did += f"; rotors rested after {r['rested_after_s']:.2f} s (past the 250 ms limit)"
+            elif r.get("warned_after_s") is not None:
+                did += f"; the controller warned after {r['warned_after_s']:.2f} s"
             lost = f"{r['lost_measurements']} of {r['measurements'] + r['lost_measurements']} measurements"
             if r["late_measurements"]:
                 lost += f" ({r['late_measurements']} more came late and were not published)"
@@ -287,9 +309,10 @@ def main(argv: list[str] | None = None, prog: str = "trms faults") -> int:
     args = ap.parse_args(argv)
     links = [("link: none", []), ("link: loss", ["--drop", "0.01"]), ("link: loss", ["--drop", "0.05"]),
              ("link: loss", ["--drop", "0.2"]), ("link: delay", ["--delay-ms", "10", "--jitter-ms", "5"]),
-             ("link: delay", ["--delay-ms", "50", "--jitter-ms", "5"]), ("link: reorder", ["--reorder", "0.05"])]
+             ("link: delay", ["--delay-ms", "50", "--jitter-ms", "5"]), ("link: delay", ["--delay-ms", "150", "--jitter-ms", "5"]),
+             ("link: reorder", ["--reorder", "0.05"])]
     if args.quick:
-        links = [links[0], links[3], links[5]]
+        links = [links[0], links[3], links[5], links[6]]
     from tqdm import tqdm
 
     rows = []

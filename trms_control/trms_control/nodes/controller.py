@@ -11,21 +11,31 @@ when invalid, and applied bumplessly when valid, so the parameter server and the
 controller never disagree. A state with NaN, a late or out-of-order state is skipped and counted
 (the last command is repeated for its stamp); with no state for ``data_timeout_s`` the node
 outputs 0 V and says why in its status, and starts afresh when good data returns.
+
+The link (on the rig): the node knows the delay margin of the loop it runs (the linearised loop's
+phase margin over its crossover, :mod:`trms_control.margins`, computed again in the background when
+the gains change) and compares it with the loop delay the hardware bridge reports on ``trms/link``.
+Past the margin its status carries a ``warning`` (and the log says it once); past ``delay_limit_s`` it
+rests its rotor (0 V, status inactive with the reason) until the delay has been within the margin for
+2 s, and then starts afresh. Without a bridge (the simulator) there is no link and nothing to check.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Any
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from trms_control.controller import ControllerConfig, ControllerConfigError, PIDController
-from trms_interfaces.msg import AxisSetpoint, ControllerStatus, PlantState, RotorVoltage
+from trms_control.margins import DelayGuard, loop_margins
+from trms_interfaces.msg import AxisSetpoint, ControllerStatus, LinkStatus, PlantState, RotorVoltage
 from trms_sim.errors import TrmsSimError
 from trms_sim.nodes.runtime import declare, publisher_qos, run_node, seconds_from_stamp, stamp_key
 from trms_sim.params import load_params
@@ -80,7 +90,14 @@ class ControllerNode(Node):
         except TrmsSimError as exc:
             raise ValueError(f"parameter model_file: {exc}") from None
         self.trim_params = (p.a1, p.b1, p.Mg, p.k1, p.T10)
+        self.model = p
         self.controller = PIDController(config_from_params(self.values, self.trim_params))  # ControllerConfigError names the field
+        self.delay_limit_s = declare(self, "delay_limit_s", 0.25, "A link whose loop delay is past this (s) rests the rotor",
+                                     float_range=(0.001, 60.0))
+        self.delay_margin_s = math.nan
+        self.guard = DelayGuard(math.inf, self.delay_limit_s)
+        self._margin_for: ControllerConfig | None = None
+        self._update_margin(self.controller.config, wait=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
@@ -91,6 +108,7 @@ class ControllerNode(Node):
         self.status_pub = self.create_publisher(ControllerStatus, f"trms/controller/{self.axis}/status", publisher_qos())
         self.create_subscription(PlantState, "trms/state", self._on_state, qos)
         self.create_subscription(AxisSetpoint, f"trms/setpoint/{self.axis}", self._on_setpoint, qos)
+        self.create_subscription(LinkStatus, "trms/link", self._on_link, qos)
         self.create_timer(0.05, self._on_watchdog)
         c = self.controller.config
         orders = f" lambda={c.lam:g} mu={c.mu:g}" if c.mode == "fopid" else ""
@@ -109,9 +127,9 @@ class ControllerNode(Node):
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         proposed = dict(self.values)
         for p in params:
-            if p.name == "data_timeout_s":
+            if p.name in ("data_timeout_s", "delay_limit_s"):
                 if not isinstance(p.value, float) or not p.value > 0:
-                    return SetParametersResult(successful=False, reason=f"data_timeout_s must be a positive float, got {p.value!r}")
+                    return SetParametersResult(successful=False, reason=f"{p.name} must be a positive float, got {p.value!r}")
             elif p.name in TUNABLE:
                 proposed[p.name] = p.value
         try:
@@ -121,12 +139,51 @@ class ControllerNode(Node):
         for p in params:
             if p.name == "data_timeout_s":
                 self.data_timeout_s = p.value
+            elif p.name == "delay_limit_s":
+                self.delay_limit_s = self.guard.limit_s = p.value
         if proposed != self.values:
             changed = ", ".join(f"{k} {self.values[k]!r} -> {v!r}" for k, v in proposed.items() if self.values[k] != v)
             self.values = proposed
             self.controller.configure(config)
             self.get_logger().info(f"changed (bumpless): {changed}")
+            self._update_margin(config)
         return SetParametersResult(successful=True)
+
+    def _update_margin(self, config: ControllerConfig, wait: bool = False) -> None:
+        """The loop's delay margin for ``config``, in a thread (tens of ms: not in the loop's way)."""
+        self._margin_for = config
+        op = self.setpoint if self.axis == "pitch" else 0.0
+
+        def work() -> None:
+            try:
+                dm = loop_margins(config, self.axis, self.model, op).delay_margin_s
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+                self.get_logger().warning(f"no delay margin for these gains ({exc}): the link's delay is not checked")
+                dm = math.nan
+            if self._margin_for is config:  # not superseded by a newer change meanwhile
+                self.delay_margin_s = dm
+                self.guard.margin_s = dm if math.isfinite(dm) else math.inf
+                self.get_logger().info(f"delay margin of the {self.axis} loop: {dm * 1e3:.0f} ms")
+
+        if wait:
+            work()
+        else:
+            threading.Thread(target=work, name="trms_delay_margin", daemon=True).start()
+
+    def _on_link(self, msg: LinkStatus) -> None:
+        before = self.guard.state.level
+        state = self.guard.update(msg.loop_delay_s, time.monotonic())
+        if state.level != before:
+            log = self.get_logger()
+            if state.level == "ok":
+                log.info(f"the link's loop delay is {self.guard.delay_s * 1e3:.0f} ms, within the delay margin again"
+                         + ("; starting afresh" if before == "rest" else ""))
+                if before == "rest":
+                    self.controller.reset()
+            elif state.level == "rest":
+                log.error(state.reason)
+            else:
+                log.warning(state.reason)
 
     # --- data -----------------------------------------------------------------------------------
     def _on_setpoint(self, msg: AxisSetpoint) -> None:
@@ -175,6 +232,12 @@ class ControllerNode(Node):
             for k in [k for k in store if k <= key]:
                 del store[k]
         y = msg.pitch if self.axis == "pitch" else msg.yaw
+        if self.guard.state.level == "rest":  # the link is too slow for this loop: the rotor rests, the law waits
+            self.controller.reset()
+            self._last_u = 0.0
+            self._publish_command(msg, 0.0)
+            self._publish_status(msg, setpoint, y, None, active=False, reason=self.guard.state.reason)
+            return
         out = self.controller.update(setpoint, y, u_main=msg.u_main)
         self._last_u = out.u
         self._publish_command(msg, out.u)
@@ -191,7 +254,8 @@ class ControllerNode(Node):
             self.cmd_pub.publish(cmd)
             status = ControllerStatus(axis=0 if self.axis == "pitch" else 1, mode=str(self.controller.config.mode),
                                       active=False, skipped_samples=self.skipped,
-                                      reason=f"no plant state for {self.data_timeout_s:g} s: holding 0 V")
+                                      reason=f"no plant state for {self.data_timeout_s:g} s: holding 0 V",
+                                      loop_delay_s=self.guard.delay_s, delay_margin_s=self.delay_margin_s)
             status.header.stamp = cmd.header.stamp
             self.status_pub.publish(status)
             self.get_logger().warning(status.reason)
@@ -209,9 +273,17 @@ class ControllerNode(Node):
     def _publish_status(self, state: PlantState, setpoint: float, y: float, out, *, active: bool, reason: str) -> None:
         s = self._status  # one message object, filled anew; also what a re-published sample is answered with
         s.mode, s.setpoint, s.measurement = str(self.controller.config.mode), float(setpoint), float(y)
-        s.error, s.output, s.output_unsaturated = float(out.error), float(out.u), float(out.u_unsaturated)
-        s.p_term, s.i_term, s.d_term, s.ff_term = float(out.p), float(out.i), float(out.d), float(out.ff)
-        s.saturated, s.active, s.reason, s.skipped_samples = bool(out.saturated), active, reason, self.skipped
+        if out is None:  # at rest: nothing computed
+            s.error, s.output, s.output_unsaturated = float(setpoint - y), 0.0, 0.0
+            s.p_term = s.i_term = s.d_term = s.ff_term = 0.0
+            s.saturated = False
+        else:
+            s.error, s.output, s.output_unsaturated = float(out.error), float(out.u), float(out.u_unsaturated)
+            s.p_term, s.i_term, s.d_term, s.ff_term = float(out.p), float(out.i), float(out.d), float(out.ff)
+            s.saturated = bool(out.saturated)
+        s.active, s.reason, s.skipped_samples = active, reason, self.skipped
+        s.loop_delay_s, s.delay_margin_s = self.guard.delay_s, self.delay_margin_s
+        s.warning = self.guard.state.reason if self.guard.state.level == "warning" else ""
         s.header.stamp = state.header.stamp
         self.status_pub.publish(s)
         self._last_status = s

@@ -1,7 +1,10 @@
 """Hardware bridge node: the real rig behind the simulator's topics, over the gateway's UDP protocol.
 
-Publishes ``trms/state`` (PlantState, stamped with the node's clock on arrival; ``has_rotor_states``
-false) for every measurement datagram of the rig's gateway (:mod:`trms_sim.rig_protocol`), and sends
+Publishes ``trms/state`` (PlantState; ``has_rotor_states`` false) for every measurement datagram of the
+rig's gateway (:mod:`trms_sim.rig_protocol`), stamped with the time the gateway took the sample, on the
+node's clock: the gateway's own time plus the least offset between the two clocks seen over the last
+10 s (the fastest datagram's), so a record's samples are as evenly spaced as the rig took them and not
+as unevenly as the link delivered them; and sends
 a command datagram for every ``trms/rotor_voltage`` message, so controllers run unchanged against the
 rig or the simulator. Only this node converts: model volts <-> card volts (``rest_voltage_v``),
 encoder counts -> rad (``*_counts_per_rev``, ``*_zero_counts``); rates are differences of successive
@@ -11,6 +14,14 @@ Safety: a non-finite command is rejected (the last good one holds), one outside 
 clipped, and a channel without a command for ``command_timeout_s`` gets 0 V (rotor at rest); the
 command is re-sent every ``keepalive_s`` so the gateway's own watchdog stays quiet while the loop
 runs. A datagram that is not a valid measurement is dropped and counted; a silent gateway is logged.
+
+The link: every command says which measurement it answers (the older of the two channels' last
+answers), and the gateway measures on its own clock how long after a sample the first command
+answering it came (:mod:`trms_sim.rig_protocol`, version 2); the bridge publishes that loop delay with
+the age of each measurement on arrival (arrival minus its stamp: how much later than the fastest
+datagram it came) and the counts of lost, late and bad datagrams on ``trms/link`` (LinkStatus) with every measurement, for
+the controllers to compare with their loop's delay margin. ``protocol_version: 1`` talks to a gateway
+built for version 1 (no loop delay then: NaN).
 With ``key_file`` (:mod:`trms_sim.link_auth`) every command carries an HMAC-SHA256 tag and a counter
 and only measurements with a valid tag and a new counter are taken (unauthenticated, replayed and
 stale ones are counted); a key file readable by others, a short key or a gateway address that cannot
@@ -20,6 +31,7 @@ be resolved stop the node at start with the reason.
 from __future__ import annotations
 
 import collections
+import math
 import socket
 import threading
 import time
@@ -28,13 +40,16 @@ from typing import Any
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from trms_interfaces.msg import PlantState, RotorVoltage
+from trms_interfaces.msg import LinkStatus, PlantState, RotorVoltage
 from trms_sim.link_auth import CMD_LABEL, MEAS_LABEL, AuthError, Signer, Verifier, is_loopback, load_key
-from trms_sim.nodes.runtime import declare, publisher_qos, run_node
+from trms_sim.nodes.runtime import declare, publisher_qos, run_node, stamp_key
 from trms_sim.plant import CHANNELS, CommandGate
-from trms_sim.rig_protocol import MEAS_SIZE, Calibration, Command, ProtocolError, decode_measurement, encode_command
+from trms_sim.rig_protocol import MEAS_SIZES, UNKNOWN_DELAY, Calibration, Command, ProtocolError, decode_measurement, encode_command
 
 QOS_DEPTH = 50
+STAMPS_KEPT = 500  # published states whose measurement sequence is kept, to say which one a command answers
+OFFSET_WINDOW = 1000  # measurements over which the least clock offset is taken (10 s at 100 Hz)
+CLOCK_JUMP_NS = 1_000_000_000  # an offset this far from the least one: the gateway's clock jumped (a restart); start again
 
 
 class HardwareBridge(Node):
@@ -60,6 +75,8 @@ class HardwareBridge(Node):
                                              read_only=True, float_range=(0.001, 60.0))
         key_file = declare(self, "key_file", "", "Shared key of the link (HMAC-SHA256; mode 0600); empty: not authenticated",
                            read_only=True)
+        self.protocol_version = declare(self, "protocol_version", 2, "Version of the gateway's protocol: 2 (the loop delay "
+                                        "measured) or 1 (a gateway built for version 1)", read_only=True, int_range=(1, 2))
         key = load_key(key_file) if key_file else None  # KeyFileError (a ValueError) names the file and the reason
         try:
             socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
@@ -73,6 +90,14 @@ class HardwareBridge(Node):
         self.sock.bind(("0.0.0.0", local_port))
         self.sock.settimeout(0.1)
         self.state_pub = self.create_publisher(PlantState, "trms/state", publisher_qos())
+        self.link_pub = self.create_publisher(LinkStatus, "trms/link", publisher_qos())
+        self._link = LinkStatus()
+        self._link.header.frame_id = "trms"
+        self._seq_of: dict[int, int] = {}  # stamp key of a published state -> its measurement's sequence
+        self._offsets: collections.deque[int] = collections.deque(maxlen=OFFSET_WINDOW)  # arrival - gateway time, ns
+        self._last_stamp_ns = 0
+        self._answers = [0, 0]  # per channel: the sequence of the measurement its last command answered (0: none)
+        self._answered_at = [-math.inf, -math.inf]  # per channel: when that command came (monotonic s)
         self.create_subscription(RotorVoltage, "trms/rotor_voltage", self._on_command,
                                  QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE))
         self._inbox: collections.deque = collections.deque(maxlen=1000)
@@ -108,15 +133,15 @@ class HardwareBridge(Node):
                 continue
             except OSError:
                 return  # socket closed
-            self._inbox.append(data)
+            self._inbox.append((self.get_clock().now().nanoseconds, data))  # the arrival, before any wait for the executor
             self._wake.trigger()
 
     def _on_measurements(self) -> None:
         while self._inbox:
-            data = self._inbox.popleft()
+            arrival_ns, data = self._inbox.popleft()
             try:
                 if self.verifier is not None:
-                    data = self.verifier.open(data, MEAS_SIZE)
+                    data = self.verifier.open(data, MEAS_SIZES)
                 m = decode_measurement(data)
             except AuthError as exc:
                 dropped = sum(self.verifier.counts().values())
@@ -143,11 +168,28 @@ class HardwareBridge(Node):
             if self._silent:
                 self._silent = False
                 self.get_logger().info("the gateway answers again")
-            self._publish(m.time_us, *self.calibration.angles(m.pitch_counts, m.yaw_counts))
+            self._publish(m, arrival_ns, *self.calibration.angles(m.pitch_counts, m.yaw_counts))
 
-    def _publish(self, time_us: int, pitch: float, yaw: float) -> None:
+    def _stamp_ns(self, time_us: int, arrival: int) -> tuple[int, int]:
+        """The sample's time on this node's clock and the measurement's age on arrival, ns (module docstring)."""
+        offset = arrival - time_us * 1000
+        if self._offsets and abs(offset - min(self._offsets)) > CLOCK_JUMP_NS:
+            self._offsets.clear()
+        self._offsets.append(offset)
+        stamp = time_us * 1000 + min(self._offsets)
+        stamp = max(stamp, self._last_stamp_ns + 1)  # never backwards (the least offset can only fall within the window)
+        self._last_stamp_ns = stamp
+        return stamp, arrival - stamp
+
+    def _publish(self, m: Any, arrival_ns: int, pitch: float, yaw: float) -> None:
+        time_us = m.time_us
         msg = self._msg
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp_ns, age_ns = self._stamp_ns(time_us, arrival_ns)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        key = stamp_key(msg.header.stamp)
+        self._seq_of[key] = m.seq
+        if len(self._seq_of) > STAMPS_KEPT:
+            del self._seq_of[next(iter(self._seq_of))]
         if self._last is not None and time_us > self._last[0]:
             dt = (time_us - self._last[0]) * 1e-6
             msg.pitch_rate, msg.yaw_rate = (pitch - self._last[1]) / dt, (yaw - self._last[2]) / dt
@@ -158,12 +200,26 @@ class HardwareBridge(Node):
         self._flags = 0
         msg.rejected_commands, msg.clipped_commands = self.gate.rejected, self.gate.clipped
         self.state_pub.publish(msg)
+        link = self._link
+        link.header.stamp = msg.header.stamp
+        delay = m.loop_delay_us
+        link.loop_delay_s = math.nan if delay is None or delay == UNKNOWN_DELAY else delay * 1e-6
+        link.measurement_age_s = age_ns * 1e-9
+        link.protocol_version = 1 if delay is None else 2
+        link.measurements, link.lost_measurements = self.measurements, max(self.lost_measurements, 0)
+        link.late_measurements, link.bad_datagrams = self.late_measurements, self.bad_datagrams
+        link.unauthenticated = sum(self.verifier.counts().values()) if self.verifier is not None else 0
+        self.link_pub.publish(link)
 
     # --- topics -> gateway ----------------------------------------------------------------------
     def _on_command(self, msg: RotorVoltage) -> None:
         now = time.monotonic()
+        answers = self._seq_of.get(stamp_key(msg.header.stamp), 0)
         for ch, bit, value in ((0, RotorVoltage.CHANNEL_MAIN, msg.u_main), (1, RotorVoltage.CHANNEL_TAIL, msg.u_tail)):
             if msg.channels & bit:
+                if answers:
+                    self._answers[ch] = max(self._answers[ch], answers)
+                    self._answered_at[ch] = now
                 status = self.gate.submit(ch, value, now)
                 if status.warn:
                     self.get_logger().warning(f"rejected non-finite {CHANNELS[ch]} voltage {value!r}; holding the last good one")
@@ -176,7 +232,12 @@ class HardwareBridge(Node):
         cal = self.calibration
         self._cmd_seq += 1
         try:
-            data = encode_command(Command(self._cmd_seq, cal.card_volts(u1), cal.card_volts(u2)))
+            answers = None
+            if self.protocol_version == 2:  # the older of the two channels' answers; a channel without commands
+                now = time.monotonic()      # within the gate's timeout is not waited for (it is at rest)
+                given = [a for a, at in zip(self._answers, self._answered_at) if a and now - at <= self.gate.timeout_s]
+                answers = min(given) if given else 0
+            data = encode_command(Command(self._cmd_seq, cal.card_volts(u1), cal.card_volts(u2), answers))
             self.sock.sendto(self.signer.seal(data) if self.signer is not None else data, self.rig)
         except OSError as exc:  # e.g. no route: keep running, say so
             self.get_logger().warning(f"cannot send to the gateway {self.rig[0]}:{self.rig[1]}: {exc}", throttle_duration_sec=5.0)
