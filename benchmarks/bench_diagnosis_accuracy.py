@@ -39,7 +39,7 @@ def run_case(seed: int) -> dict:
     out.update(elapsed_s=round(elapsed, 2), duration_s=case.experiment.duration_s, excitation=case.experiment.excitation,
                noise_mrad=round(1e3 * case.experiment.noise_rad, 2), truth=case.describe(),
                findings=[[f.effect, f.channel, f.group, {k: v["value"] for k, v in f.parameters.items()}] for f in d.findings],
-               nominal_rms=d.rms_nominal_rad, extended_rms=getattr(d, "extended_validation_rms_rad", None), noise=d.noise_rad,
+               nominal_rms=d.rms_nominal_rad, extended_rms=d.rms_extended_rad, noise=d.noise_rad,
                change=d.change)
     return out
 

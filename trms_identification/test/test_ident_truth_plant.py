@@ -45,8 +45,12 @@ def test_a_rig_changed_during_the_record_changes_there():
 
 #: Seeds of the benchmark's cases that CI runs (benchmarks/bench_diagnosis_accuracy.py draws the same cases), and the
 #: ones the diagnosis gets wrong today, with why.
-SUBSET = ()
-KNOWN_MISSES: dict[int, str] = {}
+SUBSET = (2, 3, 6, 11)
+KNOWN_MISSES: dict[int, str] = {
+    2: "a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable: the "
+       "drift is named as a pitch term in tau1 (-0.0029 N m), a thrust loss in the term's form; the cable's cubic "
+       "part comes out right as a phi^3 term",
+}
 
 
 def _cases():

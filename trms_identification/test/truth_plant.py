@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -56,7 +57,12 @@ GROUPS = {"gravity": ("pitch", ("Mg",)), "pitch_inertia": ("pitch", ("I1",)), "p
 # The effect table: one row of floats the compiled plant reads (index -> meaning).
 (E_DZ_TH1, E_DZ_TH2, E_DZ_KNEE, E_ASYM1, E_ASYM2, E_PLAY1, E_PLAY2, E_DELAY1, E_DELAY2, E_CABLE_K, E_CABLE_K3, E_CABLE_REST,
  E_STOP_LIM, E_STOP_K, E_STOP_D, E_DRIFT1, E_DRIFT2, E_DRIFT_TAU, E_OFF_PITCH, E_OFF_YAW, E_CROSS, E_CHANGE_AT) = range(22)
-N_EFFECT = 22
+E_TERMS = 22  # three slots of (function code, equation 0 pitch / 1 yaw, coefficient N m)
+N_EFFECT = E_TERMS + 9
+#: Extra torques the truth plant knows, by its own code: the library's functions a test hides as missing terms, and
+#: one that no library function has (a yaw torque in sin(3 phi)).
+TORQUES = {"1": 1, "dphi^2*sin(psi)*cos(psi)": 2, "tau2": 3, "dphi*abs(dphi)": 4, "dpsi*abs(dpsi)": 5, "sin(psi)": 6,
+           "sin(3*phi)": 7, "tau1*abs(tau1)": 8, "cos(phi)": 9}
 
 
 def neutral_effects() -> np.ndarray:
@@ -94,9 +100,10 @@ class Rig:
         return [g for g, (_ch, names) in GROUPS.items() if any(n in self.factors for n in names)]
 
     def keys(self) -> set[tuple[str, str]]:
-        """What a right diagnosis names: each effect with its channel, and ``parameter`` on the channel of each
-        wrong group."""
-        out = {(e.name, e.channel) for e in self.effects}
+        """What a right diagnosis names: each effect with its channel, a missing term as ``term`` with its equation
+        and function (``pitch:tau2``), and ``parameter`` on the channel of each wrong group (a torque outside the
+        library: nothing, see :func:`judge`)."""
+        out = {(e.name, e.channel) for e in self.effects if e.name != "outside_torque"}
         out |= {("parameter", GROUPS[g][0]) for g in self.groups}
         return out
 
@@ -171,13 +178,40 @@ def _rhs(x, pl1, pl2, t, U, dt, P, E, out):  # pragma: no cover - compiled; the 
     react = E[E_CROSS] * P[P_KC] * (ratio * r1 + (1.0 - ratio) * xr)
     e = phi - E[E_CABLE_REST]
     t_yaw = -E[E_CABLE_K] * e - E[E_CABLE_K3] * e * e * e
+    t_pitch = 0.0
+    for slot in range(3):
+        code = E[E_TERMS + 3 * slot]
+        if code == 0.0:
+            continue
+        if code == 1.0:
+            v = 1.0
+        elif code == 2.0:
+            v = dphi * dphi * math.sin(psi) * math.cos(psi)
+        elif code == 3.0:
+            v = r2
+        elif code == 4.0:
+            v = dphi * abs(dphi)
+        elif code == 5.0:
+            v = dpsi * abs(dpsi)
+        elif code == 6.0:
+            v = math.sin(psi)
+        elif code == 7.0:
+            v = math.sin(3.0 * phi)
+        elif code == 8.0:
+            v = r1 * abs(r1)
+        else:
+            v = math.cos(phi)
+        if E[E_TERMS + 3 * slot + 1] == 0.0:
+            t_pitch += E[E_TERMS + 3 * slot + 2] * v
+        else:
+            t_yaw += E[E_TERMS + 3 * slot + 2] * v
     lim = E[E_STOP_LIM]
     if phi > lim:
         t_yaw += -E[E_STOP_K] * (phi - lim) - E[E_STOP_D] * dphi
     elif phi < -lim:
         t_yaw += -E[E_STOP_K] * (phi + lim) - E[E_STOP_D] * dphi
     out[0] = dpsi
-    out[1] = (f1 - P[P_MG] * math.sin(psi) - fr_p - gyro) / P[P_I1]
+    out[1] = (f1 - P[P_MG] * math.sin(psi) - fr_p - gyro + t_pitch) / P[P_I1]
     out[2] = dphi
     out[3] = (f2 - fr_y - react + t_yaw) / P[P_I2]
     out[4] = (P[P_K1] * u1 - P[P_T10] * m1) / P[P_T11]
@@ -368,6 +402,10 @@ def _apply(E: np.ndarray, e: TruthEffect) -> None:
         E[E_OFF_PITCH if e.channel == "pitch" else E_OFF_YAW] = v["offset_rad"]
     elif e.name == "cross_coupling":
         E[E_CROSS] = v["gain"]
+    elif e.name in ("term", "outside_torque"):
+        slot = next(i for i in range(3) if E[E_TERMS + 3 * i] == 0.0)
+        E[E_TERMS + 3 * slot:E_TERMS + 3 * slot + 3] = (TORQUES[v["function"]], 0.0 if e.channel.startswith("pitch") else 1.0,
+                                                        v["coefficient"])
     else:
         raise ValueError(e.name)
 
@@ -421,6 +459,24 @@ def draw_effect(rng: np.random.Generator, kind: str, duration_s: float) -> Truth
     raise ValueError(kind)
 
 
+#: Missing terms a test may hide: (equation, library function, range of the coefficient's size, N m per unit).
+TERM_DRAWS = (("pitch", "dphi^2*sin(psi)*cos(psi)", (0.01, 0.03)), ("pitch", "tau2", (0.006, 0.015)), ("pitch", "1", (0.01, 0.03)),
+              ("yaw", "dphi*abs(dphi)", (0.01, 0.03)), ("yaw", "sin(psi)", (0.015, 0.04)), ("yaw", "tau1*abs(tau1)", (0.006, 0.015)),
+              ("yaw", "cos(phi)", (0.01, 0.03)))
+
+
+def draw_term(rng: np.random.Generator) -> TruthEffect:
+    """A missing term of the library on its equation, with a random sign and size."""
+    eq, fname, (lo, hi) = TERM_DRAWS[int(rng.integers(len(TERM_DRAWS)))]
+    c = float(rng.choice([-1, 1])) * float(rng.uniform(lo, hi))
+    return TruthEffect("term", f"{eq}:{fname}", {"function": fname, "coefficient": c}, {fname: c})
+
+
+def outside_torque(rng: np.random.Generator) -> TruthEffect:
+    """A yaw torque in sin(3 phi): no function of the library has it."""
+    return TruthEffect("outside_torque", "yaw", {"function": "sin(3*phi)", "coefficient": float(rng.uniform(0.02, 0.04))})
+
+
 def _touches(e: TruthEffect) -> set[str]:
     if e.channel == "both":
         return {"main", "tail"}
@@ -456,6 +512,9 @@ def draw_rig(rng: np.random.Generator, *, n_effects: int, n_groups: int, duratio
 #: Kinds of case and their share of a benchmark: nothing wrong; effects on a rig of nominal parameters;
 #: wrong parameters alone; wrong parameters and an effect; a rig changed during the record.
 CASE_KINDS = {"clean": 0.1, "effects": 0.25, "parameters": 0.25, "mixed": 0.3, "change": 0.1}
+#: Kinds a test of missing terms draws (not in the default mix): a term alone, beside an effect, on a rig with wrong
+#: parameters, and a torque outside the library.
+TERM_KINDS = ("term", "term_effect", "term_parameters", "outside")
 LENGTHS_S = (90.0, 120.0, 180.0, 240.0, 360.0, 600.0)
 LENGTH_WEIGHTS = (0.2, 0.25, 0.25, 0.15, 0.1, 0.05)
 #: A beam that leaves this pitch range goes over the top (a real one meets its stops): the run is taken again.
@@ -476,7 +535,8 @@ class Case:
     def describe(self) -> str:
         e = self.experiment
         parts = [f"{e.excitation} {e.duration_s:g} s, noise {1e3 * e.noise_rad:.1f} mrad"]
-        parts += [f"{t.name} {t.channel} {', '.join(f'{k} {v:.3g}' for k, v in t.values.items())}" for t in self.rig.effects]
+        parts += [f"{t.name} {t.channel} {', '.join(f'{k} {v:.3g}' if isinstance(v, float) else f'{k} {v}' for k, v in t.values.items())}"
+                  for t in self.rig.effects]
         if self.rig.factors:
             parts.append("factors " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(self.rig.factors.items())))
         if self.rig.change_at_s is not None:
@@ -496,15 +556,27 @@ def draw_case(seed: int, kind: str | None = None, *, duration_s: float | None = 
     rates = bool(rng.random() < 0.5)
     if n_effects is None:
         n_effects = {"clean": 0, "effects": int(rng.integers(1, 3)), "parameters": 0, "mixed": 1,
-                     "change": int(rng.integers(0, 2))}[kind]
+                     "change": int(rng.integers(0, 2)), "term": 0, "term_effect": 1, "term_parameters": 0, "outside": 0}[kind]
     if n_groups is None:
         n_groups = {"clean": 0, "effects": 0, "parameters": int(rng.integers(2, 6)), "mixed": int(rng.integers(1, 4)),
-                    "change": int(rng.integers(0, 3))}[kind]
+                    "change": int(rng.integers(0, 3)), "term": 0, "term_effect": 0, "term_parameters": int(rng.integers(1, 3)),
+                    "outside": 0}[kind]
     rig_rng = np.random.default_rng(seed + 1_000_003)
-    rig = draw_rig(rig_rng, n_effects=n_effects, n_groups=n_groups, duration_s=duration_s, change=kind == "change")
+
+    def draw() -> Rig:
+        rig = draw_rig(rig_rng, n_effects=n_effects, n_groups=n_groups, duration_s=duration_s, change=kind == "change")
+        if kind.startswith("term"):
+            term = draw_term(rig_rng)
+            rig.effects = [e for e in rig.effects if not (e.name == "yaw_cable" and term.channel == "yaw:cos(phi)")]
+            rig.effects.append(term)
+        elif kind == "outside":
+            rig.effects.append(outside_torque(rig_rng))
+        return rig
+
+    rig = draw()
     for attempt in range(40):
         if attempt and attempt % 10 == 0:  # no controller keeps this beam in its range: other wrong parameters
-            rig = draw_rig(rig_rng, n_effects=n_effects, n_groups=n_groups, duration_s=duration_s, change=kind == "change")
+            rig = draw()
         exp = Experiment(excitation, duration_s, noise_rad, seed * 100 + attempt, quantum, rates=rates)
         data, states = record(rig, exp)
         if np.max(np.abs(states[:, 0])) < PITCH_RANGE_RAD:
@@ -514,14 +586,41 @@ def draw_case(seed: int, kind: str | None = None, *, duration_s: float | None = 
 
 # ------------------------------------------------------------------------------------------ judging
 PARAMETER_TOLERANCE = 0.25
+TERM_TOLERANCE = 0.3  # a missing term's coefficient (with its sign)
 
 
 def _close(truth: TruthEffect, found: dict[str, dict]) -> bool:
-    """Every parameter the truth has an expected value for within :data:`PARAMETER_TOLERANCE` of it."""
+    """Every parameter the truth has an expected value for within :data:`PARAMETER_TOLERANCE` of it (a term's
+    coefficient within :data:`TERM_TOLERANCE`)."""
+    tol = TERM_TOLERANCE if truth.name == "term" else PARAMETER_TOLERANCE
     for name, want in truth.expected.items():
         got = found.get(name, {}).get("value")
-        if got is None or abs(got - want) > PARAMETER_TOLERANCE * abs(want):
+        if got is None or abs(got - want) > tol * abs(want):
             return False
+    return True
+
+
+def _found_keys(d) -> dict[tuple[str, str], Any]:
+    """The findings by what they name: (effect, channel), a term by its equation and function (``pitch:tau2``)."""
+    out = {}
+    for f in d.findings:
+        if f.effect == "term":
+            for fname in f.parameters:
+                out[("term", f"{f.channel}:{fname}")] = f
+        else:
+            out[(f.effect, f.channel)] = f
+    return out
+
+
+def expressed(case: Case, e: TruthEffect) -> bool:
+    """Whether the record shows the effect at all: a stop the beam reached (beyond its limit for half a second in
+    all), a backward thrust gain of a rotor that spun backwards (2 % of the samples); every other effect acts
+    throughout."""
+    x = case.states
+    if e.name == "yaw_stopper":
+        return int(np.sum(np.abs(x[:, 2]) > e.values["limit_rad"])) >= 50
+    if e.name == "thrust_asymmetry":
+        return float(np.mean(x[:, 4 if e.channel == "main" else 5] < -0.02)) >= 0.02
     return True
 
 
@@ -530,28 +629,38 @@ def judge(case: Case, d, noise_factor: float = 5.0) -> dict:
     each finding that is no hidden cause (named falsely); effect parameters within the tolerance; the change
     within the record located; the verdict honest (``explained`` only with the extended model within
     ``noise_factor`` times the noise). ``right``: every cause named on its channel and nothing false."""
-    truth = case.rig.keys()
-    found = {(f.effect, f.channel): f for f in d.findings}
+    silent = {(e.name, e.channel) for e in case.rig.effects if not expressed(case, e)}
+    truth = case.rig.keys() - silent
+    found = _found_keys(d)
     causes = {}
     for k in sorted(truth):
         if k in found:
             causes[k] = "right"
-        elif any(f.effect == k[0] and (f.effect, f.channel) not in truth for f in d.findings):
+        elif any(fk[0] == k[0] and fk not in truth for fk in found):
             causes[k] = "other_channel"
         else:
             causes[k] = "missed"
-    allowed = set(truth)
+    allowed = set(truth) | silent  # an effect the record does not show is not required, nor false when named
+    if any(e.name == "yaw_cable" and e.values.get("stiffening", 0.0) > 0.0 for e in case.rig.effects):
+        # a cable that stiffens is a cable and torques in the yaw angle (its cube; off its rest angle a square too,
+        # which the library's cos(phi) stands in for)
+        allowed |= {("term", f"yaw:{f}") for f in ("phi^3", "cos(phi)", "sin(phi)")}
     if case.rig.change_at_s is not None:  # the changed groups (a heavier beam) may be named as parameters on pitch
         allowed.add(("parameter", "pitch"))
-    false = sorted(k for k in found if k not in allowed)
-    params_ok = all(_close(e, found[(e.name, e.channel)].parameters) for e in case.rig.effects if (e.name, e.channel) in found)
+    outside_eqs = {e.channel for e in case.rig.effects if e.name == "outside_torque"}
+    false = sorted(k for k in found if k not in allowed and not (k[0] == "term" and k[1].split(":")[0] in outside_eqs))
+    params_ok = all(_close(e, found[(e.name, e.channel)].parameters) for e in case.rig.effects
+                    if (e.name, e.channel) in found and (e.name, e.channel) in truth)
     change_ok = True
     if case.rig.change_at_s is not None:
         c = d.change
         change_ok = c is not None and abs(c["at_s"] - case.rig.change_at_s) <= 10.0
-    left = getattr(d, "extended_validation_rms_rad", None) or {}
+    left = getattr(d, "rms_extended_rad", None) or {}
     honest = not (d.verdict == "explained" and left and any(left[o] > noise_factor * d.noise_rad[o] for o in left))
-    right = all(v == "right" for v in causes.values()) and not false and change_ok
+    outside = any(e.name == "outside_torque" for e in case.rig.effects)
+    if outside:  # a torque no library function has: the verdict must say that something is left
+        honest = honest and d.verdict in ("unexplained", "partly_explained")
+    right = all(v == "right" for v in causes.values()) and not false and change_ok and (honest or not outside)
     return {"seed": case.seed, "kind": case.kind, "causes": {f"{a}:{b}": v for (a, b), v in causes.items()},
             "false": [f"{a}:{b}" for a, b in false], "parameters_ok": params_ok, "change_ok": change_ok, "honest": honest,
-            "right": right, "verdict": d.verdict}
+            "right": right, "verdict": d.verdict, "silent": [f"{a}:{b}" for a, b in sorted(silent)]}

@@ -463,6 +463,13 @@ def _improve(exp: dict[str, Any], out: Path, d: Any, rows_before: list[dict[str,
             "table": table_markdown(rows_before, rows_after, gains, ("before", "after"))}
 
 
+def _rms_text(rms: dict[str, dict[str, float]]) -> str:
+    """'pitch 57.3 -> 1.25 mrad, yaw ...' from the diagnosis's validation errors (rad) per model and axis."""
+    nominal, extended = rms.get("nominal") or {}, rms.get("extended") or {}
+    return ", ".join(f"{axis} {1e3 * nominal[axis]:.3g} -> {1e3 * extended[axis]:.3g} mrad" if axis in extended
+                     else f"{axis} {1e3 * nominal[axis]:.3g} mrad" for axis in nominal) or "not measured"
+
+
 def _markdown(r: dict[str, Any]) -> str:
     exp = r["experiment"]
     where = f"the rig at {r['rig']}" if r["rig"] else f"the rig emulator with {r['model_file'] or 'the nominal model'}"
@@ -473,8 +480,8 @@ def _markdown(r: dict[str, Any]) -> str:
              f"Cost of the experiment (ITAE summed over every step of both axes): MIL {r['cost_mil']:.4g}, HIL {r['cost_hil']:.4g}.", "",
              f"![MIL and HIL]({r['plot']})", "", "## What the simulation got wrong (the diagnosis of the HIL record)", "",
              f"Verdict: **{r['diagnosis']['verdict']}**. " + ("; ".join(r["diagnosis"]["findings"]) or "nothing named") + ".",
-             f"Validation RMS error (rad): the MIL model {r['diagnosis']['validation_rms_rad']['nominal']}, extended "
-             f"{r['diagnosis']['validation_rms_rad']['extended']}. The report: diagnosis/report.md.", ""]
+             f"Validation RMS error, the MIL model -> the extended one: {_rms_text(r['diagnosis']['validation_rms_rad'])}. "
+             "The report: diagnosis/report.md.", ""]
     imp = r.get("improve")
     if imp is not None:
         lines += ["## The improvement loop on the rig", ""]

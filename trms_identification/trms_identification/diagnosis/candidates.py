@@ -5,7 +5,7 @@ the spec's parameters that may simply be wrong for a rig (:class:`ParameterGroup
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,6 +44,7 @@ class Candidate:
     cls: type[Effect]
     channel: str
     grids: dict[str, np.ndarray]
+    least: dict[str, float] = field(default_factory=dict)  # parameter -> the smallest value the record allows (a stop's limit)
 
     @property
     def effect(self) -> str:
@@ -59,24 +60,40 @@ class Candidate:
 
     @property
     def bounds(self) -> dict[str, tuple[float, float]]:
-        return {n: s.bounds for n, s in self.cls.PARAMETERS.items()}
+        return {n: (max(s.bounds[0], self.least.get(n, -np.inf)), s.bounds[1]) for n, s in self.cls.PARAMETERS.items()}
 
     def build(self, p: dict[str, np.ndarray | float]) -> Effect:
         """The effect with the parameters ``p`` (floats, or arrays: one value per member of a batch)."""
         return self.cls(self.channel, **p) if len(self.cls.CHANNELS) > 1 else self.cls(**p)
 
     def beyond_limits(self, p: dict[str, float]) -> bool:
-        """The fitted parameters depart from "no effect" by at least their detection limits."""
+        """The fitted parameters depart from "no effect" by at least their detection limits, and none lies below what
+        the record allows (a yaw stop the beam went past by more than a stop lets it is no stop)."""
         for name, v in p.items():
             spec = self.cls.PARAMETERS[name]
             if spec.neutral is not None and abs(v - spec.neutral) <= spec.detection_limit:
                 return False
+            if v < self.least.get(name, -np.inf):
+                return False
         return True
 
 
-def _candidate(cls: type[Effect], channel: str, yaw_span: float = 1.0) -> Candidate:
-    return Candidate(cls, channel, {n: np.array(s.grid) * yaw_span if s.grid_scale == "yaw_span" else np.array(s.grid)
-                                    for n, s in cls.PARAMETERS.items()})
+#: How far the measured yaw may go past a stop's limit (rad): a stop of 20 N m/rad holds the beam within a few
+#: hundredths of a radian of it.
+STOP_PENETRATION_RAD = 0.1
+
+
+def _candidate(cls: type[Effect], channel: str, yaw_span: float = 1.0, least: dict[str, float] | None = None) -> Candidate:
+    """The candidate with the class's grids (scaled to the record where it says so; starting at ``least`` where the
+    record rules smaller values out)."""
+    least = dict(least or {})
+    grids = {}
+    for n, s in cls.PARAMETERS.items():
+        g = np.array(s.grid) * yaw_span if s.grid_scale == "yaw_span" else np.array(s.grid)
+        if n in least and g.min() < least[n]:
+            g = np.linspace(least[n], max(g.max(), least[n] + 1e-3), g.size)
+        grids[n] = g
+    return Candidate(cls, channel, grids, least)
 
 
 def excited_rotors(ds: Dataset) -> list[str]:
@@ -92,7 +109,7 @@ def candidates(ds: Dataset) -> list[Candidate]:
         out.append(_candidate(InputDelay, "both"))
     yaw_span = float(np.max(np.abs(ds.yaw)))
     if 0.05 < yaw_span < 2 * math.pi:  # a yaw that went round has met no stop
-        out.append(_candidate(YawStopper, "yaw", yaw_span))
+        out.append(_candidate(YawStopper, "yaw", yaw_span, {"limit_rad": yaw_span - STOP_PENETRATION_RAD}))
     out += [_candidate(YawCable, "yaw"), _candidate(SensorOffset, "pitch"), _candidate(SensorOffset, "yaw"),
             _candidate(CrossCoupling, "yaw")]
     return out

@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None, prog: str = "trms diagnose") -> int:
     ap.add_argument("--to", dest="t_to", type=float, default=None, help="use the record up to this time, s (with --from: the "
                     "part of a record in which the rig was not changed)")
     ap.add_argument("--no-parameters", action="store_true", help="test only the vocabulary's effects, not wrong parameter groups")
+    ap.add_argument("--no-terms", action="store_true", help="do not search the library of missing torque terms")
     ap.add_argument("--whole", action="store_true", help="also simulate the whole record at once (open-loop records) and report "
                     "its RMS error for the given, calibrated and extended models")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -78,7 +79,8 @@ def main(argv: list[str] | None = None, prog: str = "trms diagnose") -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         dump_config(base, args.out / "calibrated.yaml")
         extra["calibration"] = record
-    d = diagnose(ds, params=params, window_s=args.window, parameters=not args.no_parameters, progress=not args.quiet)
+    d = diagnose(ds, params=params, window_s=args.window, parameters=not args.no_parameters, terms=not args.no_terms,
+                 progress=not args.quiet)
     if args.whole:
         extra["pure_simulation_rms_rad"] = {"given": pure_simulation_rms(ds, given),
                                             **({"calibrated": pure_simulation_rms(ds, params)} if args.calibrate else {}),

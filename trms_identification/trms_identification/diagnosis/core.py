@@ -15,8 +15,9 @@ from trms_sim.params import ModelParams, default_params
 
 from .candidates import candidates, excited_rotors, parameter_groups
 from .findings import Finding, effect_findings, group_findings, note_admission
-from .selection import final_refit, left, polish, search
+from .selection import eliminate, final_refit, left, polish, search
 from .statistics import change_point, noise_level, paired_test
+from .terms import discover
 from .windows import OUTPUTS, Windows, fits, rms
 
 __all__ = ["Verdict", "Diagnosis", "diagnose", "SECOND_PATH_NOISE", "SECOND_PATH_SHARE"]
@@ -61,7 +62,8 @@ class Diagnosis:
 
 def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float = 5.0, alpha: float = 0.05,
              min_gain: float = 0.10, max_effects: int = 2, max_groups: int = 5, noise_factor: float = 5.0, stop_factor: float = 2.0,
-             parameters: bool = True, lock_pitch: bool = False, lock_yaw: bool = False, progress: bool = False) -> Diagnosis:
+             parameters: bool = True, terms: bool = True, lock_pitch: bool = False, lock_yaw: bool = False,
+             progress: bool = False) -> Diagnosis:
     """Diagnose a record against the nominal model: which effects of the vocabulary and, with
     ``parameters``, which wrong parameter groups explain where the model departs from the data.
 
@@ -81,6 +83,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     noise_factor, stop_factor
         The nominal model is ``none`` within ``noise_factor`` times the noise; selection stops within
         ``stop_factor`` times the noise.
+    parameters, terms
+        Also test wrong parameter groups; also search the library of missing terms when the selected model
+        leaves the error above ``noise_factor`` times the noise (where the verdict would be partly_explained).
 
     Returns
     -------
@@ -156,12 +161,24 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                   f"{'kept' if better else 'not kept'} (validation cost {c_a.sum():.4g} against {c_m.sum():.4g})", flush=True)
         if better:
             model, path = alt, 2
-    model, cov, dropped = final_refit(model, np.arange(w), alpha)
+    if terms:
+        # what no effect and no parameter explains: a term of the library, proposed from the residual torque
+        base = polish(model, est) if model.size else model
+        ratios = {o: r / noise[o] for r, o in zip(rms(win, base.y(val) if base.size else y_nom_val, val), OUTPUTS)}
+        if progress:
+            print("  left against the noise before the terms: " + ", ".join(f"{o} {v:.3g}" for o, v in ratios.items()), flush=True)
+        if max(ratios.values()) > noise_factor:  # only where the verdict would otherwise be partly_explained
+            extended, tested_terms = discover(base, win, est, val, noise, alpha=alpha, min_gain=min_gain, stop_factor=stop_factor,
+                                              progress=progress)
+            tested += [{**t, "path": path} for t in tested_terms]
+            if extended.size > base.size:
+                model = eliminate(extended, est, val, alpha, min_gain)
+    model, cov, dropped, cov_all = final_refit(model, np.arange(w), alpha)
     effects = model.effect_list
     y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
     fit_extended = fits(win, y_ext_val, val)
     rms_ext = dict(zip(OUTPUTS, rms(win, y_ext_val, val)))
-    findings = [*effect_findings(model, val, y_ext_val, fit_extended, y_nom_val),
+    findings = [*effect_findings(model, val, y_ext_val, fit_extended, y_nom_val, cov_all),
                 *group_findings(model, cov, val, y_ext_val, fit_extended, y_nom_val, alpha)]
     note_admission(findings, tested, path, alpha)
     findings.sort(key=lambda f: -max(f.gain.values()))

@@ -15,6 +15,7 @@ from trms_sim.params import PARAMETER_UNITS
 from .candidates import PARAMETER_BOUND_LOG, ParameterGroup
 from .model import SelectedModel
 from .statistics import ci95, paired_test, wald_p
+from .terms import meaning, term_of
 from .windows import OUTPUTS, Windows, fits
 
 __all__ = ["Finding", "DEAD_ZONE_MIN_INSIDE", "effect_findings", "group_findings", "note_admission"]
@@ -56,12 +57,18 @@ def _inside_share(win: Windows, rotor: int, threshold_v: float) -> float:
 
 
 def effect_findings(model: SelectedModel, val: np.ndarray, y_ext: np.ndarray, fit_ext: dict[str, float],
-                    y_nom: np.ndarray) -> list[Finding]:
-    """One finding per accepted effect."""
+                    y_nom: np.ndarray, cov_all: np.ndarray | None = None) -> list[Finding]:
+    """One finding per accepted effect; a missing term as ``term`` with its equation and the library function's
+    coefficient (N m per unit), with a 95 % interval from ``cov_all`` (the covariance of every parameter of the
+    final refit: the groups' factors, then the effects' continuous parameters in order)."""
     out = []
     win = model.win0
+    column = len(model.free)
     for sel in model.effects:
         cand, p, eff = sel.cand, sel.params, sel.effect
+        own = [n for n in p if cand.specs[n].continuous]
+        first, column = column, column + len(own)
+        term = term_of(sel)
         m = model.copy()
         m.effects = [s for s in m.effects if s.effect is not eff]
         y_wo = m.y(val) if (m.effects or m.groups) else y_nom
@@ -75,6 +82,15 @@ def effect_findings(model: SelectedModel, val: np.ndarray, y_ext: np.ndarray, fi
             text += (f"; the {cand.channel} voltage is inside the dead zone in {100 * inside:.2g} % of the samples: the data "
                      f"shows only a voltage offset of {p['threshold_v']:.3g} V (less thrust at the voltages it has), not a threshold; "
                      "a thrust curve that differs at these voltages, or at a single hover a heavier beam, can look the same")
+        if term is not None:
+            eq, fname, c = term
+            sd = math.sqrt(max(float(cov_all[first, first]), 0.0)) if cov_all is not None and first < cov_all.shape[0] else None
+            ci = [float(f"{c - 1.96 * sd:.6g}"), float(f"{c + 1.96 * sd:.6g}")] if sd is not None and math.isfinite(sd) else None
+            pars = {fname: {"value": float(f"{c:.6g}"), "ci95": ci, "unit": "N m"}}
+            inertia = "I1 d2psi/dt2" if eq == "pitch" else "I2 d2phi/dt2"
+            text = (f"a torque missing from the {eq} equation, {meaning(fname)}: {inertia} = ... {c:+.4g} {fname} (N m) raises the "
+                    f"validation fit of {better} by {gain[better]:.1f} points; lower error in {better_in} of {val.size} validation "
+                    f"windows (p = {p_val:.1g}); no effect of the vocabulary and no parameter group explained it as well")
         out.append(Finding(cand.effect, cand.channel, pars, gain, text, p_val))
     return out
 

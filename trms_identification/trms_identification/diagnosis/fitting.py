@@ -33,9 +33,12 @@ def fit_grid(win: Windows, cand: Candidate, base: list[Effect], est: np.ndarray)
         p_count = mesh[0].size
         effects = [*base, cand.build(flat)]
         c = win.costs(win.simulate(effects, p_count, est), est).sum(axis=1)
+        c = np.where(np.isfinite(c), c, np.inf)  # a value whose simulation diverged is no candidate
         i = int(np.argmin(c))
         if c[i] < best_c:
             best_c, best_p = float(c[i]), {n: float(flat[n][i]) for n in names}
+        if best_p is None:  # every value diverged: the grid's middle, at an infinite cost (never selected)
+            return {n: float(g[len(g) // 2]) for n, g in zip(names, grids)}, np.inf
         new = []
         for n, g in zip(names, grids):
             v = best_p[n]

@@ -15,7 +15,7 @@ from .candidates import PARAMETER_DETECTION_LOG, PARAMETER_PROBE_LOG, Candidate,
 from .fitting import Fit, fit_grid, lsq, overrides, residuals
 from .windows import Windows
 
-__all__ = ["Selected", "SelectedModel", "without", "with_candidate", "with_joint_effect", "axis"]
+__all__ = ["Selected", "SelectedModel", "without", "without_all", "with_candidate", "with_joint_effect", "axis"]
 
 
 @dataclass(frozen=True)
@@ -139,6 +139,10 @@ class SelectedModel:
         """(Wsel,) the model's normalised squared error per window."""
         return self.window().costs(self.y(windows)[None], windows)[0]
 
+    def output_cost(self, windows: np.ndarray) -> np.ndarray:
+        """(2,) the model's normalised squared error of pitch and of yaw over the windows."""
+        return self.window().output_costs(self.y(windows)[None], windows)[0]
+
 
 def without(model: SelectedModel, item: ParameterGroup | Candidate, est: np.ndarray, *, refit: bool = True) -> SelectedModel:
     """The model without one accepted group or effect, the remaining groups refitted on ``est`` (or left as they are)."""
@@ -150,6 +154,13 @@ def without(model: SelectedModel, item: ParameterGroup | Candidate, est: np.ndar
         m.effects = [s for s in m.effects if s.cand is not item]
     if m.groups and refit:
         m.refit_parameters(est)
+    return m
+
+
+def without_all(model: SelectedModel, groups: list[ParameterGroup]) -> SelectedModel:
+    """The model without the accepted ``groups`` (their factors back at the nominal values), the rest as they are."""
+    m = model.at_nominal(groups)
+    m.groups = [g for g in m.groups if g not in groups]
     return m
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from trms_identification.datasets import Dataset, DatasetError
 from trms_sim.effects import effects_spec
 from trms_sim.params import ModelConfig, dump_config
+from trms_sim.terms import terms_spec
 
 from .core import Diagnosis
 from .windows import OUTPUTS
@@ -177,6 +178,14 @@ def _markdown(rep: dict[str, Any]) -> str:
             gain = ", ".join(f"{k} {v:+.1f}" for k, v in f["gain"].items())
             lines.append(f"| {f['effect']} | {f['channel']} | {pars} | {gain} | {f['evidence']} |")
         lines.append("")
+    terms = [f for f in rep["findings"] if f["effect"] == "term"]
+    if terms:
+        lines += ["## The extended model's equations", "", "The nominal equations (docs/model.md) with the missing terms found:", ""]
+        for eq, lhs, rhs in (("pitch", "I1 d2psi/dt2", "M1 - M_FG - M_Bpsi - M_G"), ("yaw", "I2 d2phi/dt2", "M2 - M_Bphi - M_R")):
+            extra = "".join(f" {v['value']:+.4g} {fname}" for f in terms if f["channel"] == eq for fname, v in f["parameters"].items())
+            if extra:
+                lines.append(f"    {lhs} = {rhs}{extra}      (N m)")
+        lines.append("")
     if rep.get("change_point"):
         lines += ["## A change within the record", "", change_text(rep["change_point"]) + ".", ""]
     for key, what in (("departures_extended", "extended"), ("departures", "nominal")):
@@ -198,7 +207,10 @@ def write_report(d: Diagnosis, out: Path, source: str, base: ModelConfig, extra:
     if d.effects or (d.params is not None and d.params != base.params):
         spec = dict(base.effects)
         spec.update(effects_spec(d.effects))
-        ext = ModelConfig(params=d.params or base.params, effects=spec, name=f"{base.name or 'model'}_extended",
+        terms = {eq: dict(c) for eq, c in base.terms.items()}
+        for eq, c in terms_spec(d.effects).items():
+            terms.setdefault(eq, {}).update(c)
+        ext = ModelConfig(params=d.params or base.params, effects=spec, terms=terms, name=f"{base.name or 'model'}_extended",
                           source=str(out / "extended.yaml"))
         dump_config(ext, out / "extended.yaml")
         rep["extended_parameter_file"] = str(out / "extended.yaml")

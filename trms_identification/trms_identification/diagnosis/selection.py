@@ -19,11 +19,15 @@ from trms_sim.params import ModelParams
 
 from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
 from .fitting import covariance, fit_grid
-from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without
-from .statistics import paired_test, wald_p
-from .windows import OUTPUTS, Windows, rms
+from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without, without_all
+from .statistics import clustered_covariance, paired_test, wald_p
+from .windows import OUTPUTS, Windows, gain, rms
 
-__all__ = ["Trial", "search", "polish", "left", "swap", "eliminate", "final_refit"]
+__all__ = ["Trial", "search", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE"]
+
+#: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
+#: cost is at most this many times the model's: redundant groups still in it cost a little.
+SWAP_GATE = 1.25
 
 
 @dataclass
@@ -35,6 +39,7 @@ class Trial:
     effect: Any  # the fitted effect, when it joins the model as it stands (``model`` is None)
     params: dict[str, float]  # its fitted parameters (a group's: the spec parameters' values)
     relative_gain: float  # the share of the model so far's validation cost it removes
+    gain: float  # what the acceptance asks of it: that share, or where larger one output's (windows.gain)
     p_value: float
     beyond: bool  # beyond the detection limit
     val_cost: np.ndarray  # (validation windows,) its cost per window
@@ -42,7 +47,7 @@ class Trial:
     record: dict[str, Any]  # the entry of the diagnosis's ``tested`` list
 
     def passes(self, alpha: float, min_gain: float) -> bool:
-        return self.p_value < alpha and self.relative_gain >= min_gain and self.beyond
+        return self.p_value < alpha and self.gain >= min_gain and self.beyond
 
 
 def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
@@ -58,6 +63,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     model = SelectedModel(win)
     tested: list[dict[str, Any]] = []
     current_val_cost = cost_nom_val
+    current_po = win.output_costs(y_nom_val[None], val)[0]
     for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
@@ -97,21 +103,23 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             cv = win.costs(yv[None], val)[0]
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
+            g = gain(current_po, win.output_costs(yv[None], val)[0])
             _, p_val = paired_test(d)
             record = {"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
                       **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
-                      "parameters": {k: round(v, 6) for k, v in p.items()}, "relative_gain": round(rel, 4), "p_value": p_val,
-                      "folds": 1}
+                      "parameters": {k: round(v, 6) for k, v in p.items()}, "relative_gain": round(rel, 4),
+                      "output_gain": round(g, 4), "p_value": p_val, "folds": 1}
             tested.append(record)
-            trials.append(Trial(cand, trial_model, effect, p, rel, p_val, beyond, cv, d, record))
+            trials.append(Trial(cand, trial_model, effect, p, rel, g, p_val, beyond, cv, d, record))
             if progress:
-                print(f"  round {_round + 1}: {cand.key:28s} gain {100 * rel:6.1f} %  p = {p_val:.2g}", flush=True)
+                print(f"  round {_round + 1}: {cand.key:28s} gain {100 * rel:6.1f} % (of an output {100 * g:5.1f} %)  p = {p_val:.2g}",
+                      flush=True)
         # a large gain the validation windows alone cannot vouch for (an effect met in a few windows: a yaw
         # stop, a reversal): the second fold, fitted on the validation windows and tested on the estimation
         # ones, and the test over every window, each judged by a fit that did not see it. Only for the
         # candidates that would win the round (a larger gain than every one that passes), the largest first.
         best_ok = max((t.relative_gain for t in trials if t.passes(alpha, min_gain)), default=-np.inf)
-        for t in sorted((t for t in trials if t.relative_gain >= min_gain and t.beyond and not t.p_value < alpha
+        for t in sorted((t for t in trials if t.gain >= min_gain and t.beyond and not t.p_value < alpha
                          and t.relative_gain > best_ok), key=lambda t: -t.relative_gain):
             cand = t.cand
             if cur_est_cost is None:
@@ -141,6 +149,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             model.refit_parameters(est, effects=True)  # the grid's value refined, with every group, by least squares
             cv = model.cost(val)
         current_val_cost = cv
+        current_po = win.output_costs(model.y(val)[None], val)[0]
         first = first or cand.key
         # the next round tries every other candidate on top of this one (one that the first effect's
         # error hid can rank low in this round)
@@ -148,7 +157,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     model = eliminate(model, est, val, alpha, min_gain)
     if parameters:
         model = swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
-                     est, val, alpha, min_gain)
+                     est, val, alpha, min_gain, floor=win.noise_cost(val, noise))
     return model, tested, first
 
 
@@ -172,7 +181,8 @@ def left(model: SelectedModel, win: Windows, val: np.ndarray, noise: dict[str, f
     return max(r / noise[o] for r, o in zip(rms(win, y, val), OUTPUTS)), share
 
 
-def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> SelectedModel:
+def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float, *,
+         floor: float = 0.0) -> SelectedModel:
     """Replace an accepted group or effect by a parameter group (or the cross reaction's gain) of the same
     axis when the replacement, with what it leaves redundant taken out (backward elimination), is
     simpler and as good on the validation windows (within 2 %, not significantly worse), or as simple and
@@ -190,6 +200,7 @@ def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray
         for item in model.items:
             rest = without(model, item, est, refit=False)  # the replacement is fitted from the others' values
             rest_w = rest.cost(val)
+            rest_po = rest.output_cost(val)
             is_effect = not isinstance(item, ParameterGroup)
             singles = []  # the same-axis groups tried in place of an effect, for pairs
             for cand in pool:
@@ -197,16 +208,23 @@ def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray
                     continue
                 trial, _fit = with_candidate(rest, cand, est)
                 c_w = trial.cost(val)
-                if c_w.sum() > 1.1 * cost and any(axis(g) == axis(cand) for g in rest.groups):
+                same = [g for g in rest.groups if axis(g) == axis(cand)]
+                if c_w.sum() > SWAP_GATE * cost and same:
                     # the others' values were fitted with the item (an axis scaled as a whole: the fit can
-                    # stall in the valley between the two accounts): the axis's groups from their nominal values
-                    trial, _fit = with_candidate(rest.at_nominal([g for g in rest.groups if axis(g) == axis(cand)]), cand, est)
-                    c_w = trial.cost(val)
+                    # stall in the valley between the two accounts): the axis's groups from their nominal values,
+                    # and the simpler account without them (a group that stood in for the item goes with it)
+                    for start in (rest.at_nominal(same), without_all(rest, same)):
+                        t2, _fit = with_candidate(start, cand, est)
+                        c2 = t2.cost(val)
+                        if c2.sum() < c_w.sum():
+                            trial, c_w = t2, c2
+                        if c_w.sum() <= SWAP_GATE * cost:
+                            break
                 if is_effect and isinstance(cand, ParameterGroup):
                     singles.append((float(c_w.sum()), cand, trial))
-                if c_w.sum() <= 1.1 * cost:
-                    r = _replacement(model, cost_w, trial, c_w, rest_w, is_effect and isinstance(cand, ParameterGroup), 0,
-                                     est, val, alpha, min_gain)
+                if c_w.sum() <= SWAP_GATE * cost:
+                    r = _replacement(model, cost_w, trial, c_w, rest_w, rest_po, is_effect and isinstance(cand, ParameterGroup), 0,
+                                     est, val, alpha, min_gain, floor)
                     best = r if r is not None and (best is None or r[0] < best[0]) else best
             if best is not None or not singles:
                 continue
@@ -220,7 +238,7 @@ def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray
                     trial, _fit = with_candidate(t1, cand, est)
                     c_w = trial.cost(val)
                     if c_w.sum() <= cost:
-                        r = _replacement(model, cost_w, trial, c_w, rest_w, True, 1, est, val, alpha, min_gain)
+                        r = _replacement(model, cost_w, trial, c_w, rest_w, rest_po, True, 1, est, val, alpha, min_gain, floor)
                         best = r if r is not None and (best is None or r[0] < best[0]) else best
         if best is None:
             break
@@ -229,22 +247,26 @@ def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray
 
 
 def _replacement(model: SelectedModel, cost_w: np.ndarray, trial: SelectedModel, c_w: np.ndarray, rest_w: np.ndarray,
-                 replaces_effect: bool, extra: int, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float
-                 ) -> tuple[tuple[int, float], SelectedModel] | None:
+                 rest_po: np.ndarray, replaces_effect: bool, extra: int, est: np.ndarray, val: np.ndarray, alpha: float,
+                 min_gain: float, floor: float = 0.0) -> tuple[tuple[int, float], SelectedModel] | None:
     """``trial`` (validation costs ``c_w``) as a replacement of one item of ``model`` (``cost_w``; ``rest_w``: the
     model without the item), with what it leaves redundant taken out, and its rank (size, cost); None when it
-    is not simpler and as good, nor as simple and better (``extra``: the groups it may add for an effect)."""
+    is not simpler and as good, nor as simple and better (``extra``: the groups it may add for an effect; ``rest_po``: the
+    output costs of the model without the item)."""
     cost = float(cost_w.sum())
     # the replacement must pass the test any candidate passes, against the model without the item
     # (a change that is not significant on its own does not replace one that is)
     d_r = rest_w - c_w
-    if not (paired_test(d_r)[1] < alpha and d_r.sum() >= min_gain * max(rest_w.sum(), 1e-12)):
+    if not (paired_test(d_r)[1] < alpha and gain(rest_po, trial.output_cost(val)) >= min_gain):
         return None
     if model.size > 1 or extra:  # what the replacement leaves redundant goes
         trial = eliminate(trial, est, val, alpha, min_gain)
         c_w = trial.cost(val)
     _, p_worse = paired_test(c_w - cost_w)
-    as_good = c_w.sum() <= 1.02 * cost and not p_worse < alpha  # explains the data as well (within 2 %)
+    # explains the data as well: within 5 % and not significantly worse, or within 10 % where both are down at the
+    # noise (``floor``: the cost the data's noise alone gives), where a few per cent are chance
+    tolerance = 1.1 if cost <= 5.0 * floor else 1.05
+    as_good = c_w.sum() <= tolerance * cost and not p_worse < alpha
     if extra:  # groups in place of an effect: only when they explain the data at least as well
         ok = replaces_effect and trial.size <= model.size + extra and c_w.sum() <= cost and not p_worse < alpha
     else:  # simpler and as good; or an effect that a parameter change explains as well (then it is not named)
@@ -281,17 +303,22 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
     return model
 
 
-def final_refit(model: SelectedModel, every: np.ndarray, alpha: float) -> tuple[SelectedModel, np.ndarray, list[str]]:
+def final_refit(model: SelectedModel, every: np.ndarray, alpha: float
+                ) -> tuple[SelectedModel, np.ndarray, list[str], np.ndarray | None]:
     """Everything selected refitted together on every window (each effect's parameters by its grids,
     then the groups' factors and the effects' continuous parameters in one least-squares fit); an effect
     refitted to within its detection limit is dropped, and so is a group whose factors are not
-    significantly off the nominal values (window-clustered Wald test); the rest refitted."""
+    significantly off the nominal values (window-clustered Wald test); the rest refitted. Returns the model, the
+    groups' covariance, what was dropped, and the covariance of every fitted parameter (the groups' factors, then
+    the effects' continuous parameters in order; None without any)."""
     dropped: list[str] = []
     cov = np.zeros((0, 0))
+    full = None
     while True:
         model.refit_parameters(every)
         model.regrid_effects(every)  # the grids first (whole-sample delays have no gradient)
         fit = model.refit_parameters(every, effects=True)
+        full = None if fit is None or fit.jac.size == 0 else clustered_covariance(fit.jac, fit.fun, fit.jac.shape[1], every.size)
         weak = [s.cand.key for s in model.effects if not s.cand.beyond_limits(s.params)]
         if weak:  # refitted to within its detection limit: no effect after all
             dropped += weak
@@ -317,4 +344,4 @@ def final_refit(model: SelectedModel, every: np.ndarray, alpha: float) -> tuple[
         cov = np.zeros((0, 0))
         if not keep and not model.effects:
             break
-    return model, cov, dropped
+    return model, cov, dropped, full

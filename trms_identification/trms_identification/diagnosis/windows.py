@@ -24,7 +24,7 @@ from trms_sim.errors import SimulationInputError
 from trms_sim.model import clip_voltage, coefficients, cross_gain
 from trms_sim.params import ModelParams
 
-__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms"]
+__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain"]
 
 OUTPUTS = ("pitch", "yaw")
 #: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
@@ -190,7 +190,18 @@ class Windows:
     def costs(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
         """(P, Wsel) normalised squared error per window (pitch and yaw weighted by their energy)."""
         e = y - self.y_win[windows][None]
-        return np.sum(e ** 2 / self.energy, axis=(2, 3))
+        with np.errstate(over="ignore"):  # a run-away simulation: an infinite cost, no candidate
+            return np.sum(e ** 2 / self.energy, axis=(2, 3))
+
+    def noise_cost(self, windows: np.ndarray, noise: dict[str, float]) -> float:
+        """The cost white measurement noise of ``noise`` (rad per output) alone gives over ``windows``."""
+        n = windows.size * self.L
+        return float(sum(n * noise[o] ** 2 / self.energy[i] for i, o in enumerate(OUTPUTS)))
+
+    def output_costs(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
+        """(P, 2) the normalised squared error of pitch and of yaw over the windows."""
+        e = y - self.y_win[windows][None]
+        return np.sum(e ** 2 / self.energy, axis=(1, 2))
 
 
 @functools.lru_cache(maxsize=256)
@@ -243,3 +254,14 @@ def fits(win: Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:
 def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
     """RMS error of the simulated ``y`` against the measurement over ``windows``, per output (rad)."""
     return [float(np.sqrt(np.mean((win.y_win[windows][..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
+
+
+def gain(before: np.ndarray, after: np.ndarray) -> float:
+    """How much a change lowers the error, from the windows' costs of both outputs (``before``, ``after``: (W, 2)
+    or (2,) after summing the windows): the share of the total error it removes. (Taking instead the larger of that
+    and one output's share let a change in yaw that moves much pass on a small total: tried on the hidden-cause
+    suites, it named an extra tail delay and yaw cable beside a main backlash and missed a pitch parameter.)"""
+    b, a = np.asarray(before, float), np.asarray(after, float)
+    if b.ndim == 2:
+        b, a = b.sum(axis=0), a.sum(axis=0)
+    return float((b.sum() - a.sum()) / max(b.sum(), 1e-12))
