@@ -1,5 +1,6 @@
 """Benchmark: diagnosing 240 s of 100 Hz data with every candidate, vocabulary effects and parameter
-groups (required: under 60 s), beside the effects-only run.
+groups (required: under 60 s), beside the effects-only run, and the same record with a yaw torque of the term
+library hidden beside the dead zone, where the term search runs (required: under 15 s).
 
 The data: the simulator with a hidden dead zone on the main rotor, noise and quantisation, open-loop
 excitation of both rotors. Ours: :func:`trms_identification.diagnosis.diagnose` (every window of every
@@ -32,9 +33,11 @@ from trms_sim.params import ModelConfig
 from trms_sim.plant import PlantSimulator
 
 
-def data(duration_s: float = 240.0):
+def data(duration_s: float = 240.0, terms: dict | None = None):
+    """240 s of open-loop steps with a main dead zone of 0.3 V (and ``terms``, the parameter file's section, if given)."""
     rng = np.random.default_rng(7)
-    plant = PlantSimulator(ModelConfig(params=default_params(), effects={"dead_zone": {"channel": "main", "threshold_v": 0.3}}),
+    plant = PlantSimulator(ModelConfig(params=default_params(), effects={"dead_zone": {"channel": "main", "threshold_v": 0.3}},
+                                       terms=terms or {}),
                            dt=DT, substeps=2, noise_std_rad=(NOISE_RAD, NOISE_RAD), quantum_rad=QUANTUM_RAD, seed=7)
     n = round(duration_s / DT)
     lv = rng.uniform([-0.7, -1.4], [1.8, 1.4], (n // 150 + 1, 2))
@@ -56,6 +59,11 @@ def main() -> None:
     start = time.perf_counter()
     d_fx = diagnose(ds, parameters=False)
     t_fx = time.perf_counter() - start
+    ds_term = data(terms={"yaw": {"dpsi*dphi": 0.02}})  # a torque no effect and no group has: the term search runs
+    start = time.perf_counter()
+    d_term = diagnose(ds_term)
+    t_term = time.perf_counter() - start
+    searched = sum(1 for t in d_term.tested if t["effect"] == "term")
     win = Windows(ds, default_params(), 5.0, False, False)
     est = np.arange(0, win.starts.size, 2)
     cand = next(c for c in candidates(ds) if c.key == "dead_zone:main")
@@ -81,6 +89,8 @@ def main() -> None:
                       "effects_only_s": round(t_fx, 2), "verdict": d.verdict,
                       "findings": [(f.effect, f.channel, f.parameters) for f in d.findings],
                       "findings_effects_only": [(f.effect, f.channel, f.parameters) for f in d_fx.findings],
+                      "with_a_hidden_term_s": round(t_term, 2), "required_with_terms_s": 15, "terms_tested": searched,
+                      "findings_with_a_hidden_term": [(f.effect, f.channel, f.parameters) for f in d_term.findings],
                       "candidates": len(candidates(ds)) + len(parameter_groups(ds, default_params())),
                       "one_grid_batched_s": round(t_batch, 3),
                       "one_grid_one_at_a_time_s": round(t_base, 3), "ratio": round(t_base / t_batch, 1)}))

@@ -143,8 +143,8 @@ def link_fault(folder: Path, label: str, proxy_args: list[str], duration_s: floa
     rows = np.array(client.rows)
     half = rows[rows[:, 0] > t0 + duration_s / 2]
     err = half[:, 1] - SETPOINT
-    start = rows[0, 0]  # the loop's first state: the link is faulty from there on
     status = client.status
+    start = min(rows[0, 0], status[0][0]) if status else rows[0, 0]  # the loop's first message: faulty from there on
     warned = next((w for w, _, _, text, rest in status if text or rest), None)
     rested = next((w for w, _, _, _, rest in status if rest), None)
     delays = np.array([d for _, d, _, _, _ in status if math.isfinite(d)])
@@ -279,9 +279,9 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             if math.isfinite(r.get("loop_delay_median_s", math.nan)):
                 did += f"; loop delay {r['loop_delay_median_s'] * 1e3:.0f} ms (margin {r['delay_margin_s'] * 1e3:.0f} ms)"
             if r.get("rested_after_s") is not None:
-                did += f"; rotors rested after {r['rested_after_s']:.2f} s (past the 250 ms limit)"
+                did += f"; rotors rested {r['rested_after_s']:.2f} s after the loop started (past the 250 ms limit)"
             elif r.get("warned_after_s") is not None:
-                did += f"; the controller warned after {r['warned_after_s']:.2f} s"
+                did += f"; the controller warned {r['warned_after_s']:.2f} s after the loop started"
             lost = f"{r['lost_measurements']} of {r['measurements'] + r['lost_measurements']} measurements"
             if r["late_measurements"]:
                 lost += f" ({r['late_measurements']} more came late and were not published)"

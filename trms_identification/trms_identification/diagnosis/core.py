@@ -17,7 +17,7 @@ from .candidates import candidates, excited_rotors, parameter_groups
 from .findings import Finding, effect_findings, group_findings, note_admission
 from .selection import eliminate, final_refit, left, polish, search
 from .statistics import change_point, noise_level, paired_test
-from .terms import discover
+from .terms import discover, imitated, replace_torque_effects
 from .windows import OUTPUTS, Windows, fits, rms
 
 __all__ = ["Verdict", "Diagnosis", "diagnose", "SECOND_PATH_NOISE", "SECOND_PATH_SHARE"]
@@ -173,6 +173,14 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             tested += [{**t, "path": path} for t in tested_terms]
             if extended.size > base.size:
                 model = eliminate(extended, est, val, alpha, min_gain)
+            elif extended is not base:
+                model = extended
+        elif imitated(base):  # within the noise's reach, but a term may fit better than an effect that imitates it
+            tested_terms = []
+            replaced = replace_torque_effects(base, est, val, alpha, tested_terms, progress)
+            tested += [{**t, "path": path} for t in tested_terms]
+            if replaced is not base:
+                model = replaced
     model, cov, dropped, cov_all = final_refit(model, np.arange(w), alpha)
     effects = model.effect_list
     y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val

@@ -29,7 +29,8 @@ from .model import Selected, SelectedModel, with_candidate
 from .statistics import paired_test
 from .windows import OUTPUTS, Windows, gain, rms
 
-__all__ = ["TermCandidate", "TERM_DETECTION_NM", "MAX_TERMS", "residual_torques", "propose", "discover"]
+__all__ = ["TermCandidate", "TERM_DETECTION_NM", "MAX_TERMS", "TORQUE_EFFECTS", "residual_torques", "propose", "discover",
+           "imitated", "replace_torque_effects"]
 
 #: Smallest RMS torque (N m, over the estimation windows) a term must add to be one.
 TERM_DETECTION_NM = 0.002
@@ -174,26 +175,32 @@ def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarra
                            "p_value": p_val, "folds": 1})
             if progress:
                 print(f"  terms round {round_ + 1}: {cand.key:36s} {p['coefficient']:+.4g} N m (proposed {cand.scale:+.4g}) "
-                      f"gain {100 * g:5.1f} %  p = {p_val:.2g}", flush=True)
+                      f"gain {100 * max(g, -9.99):5.1f} %  p = {p_val:.2g}", flush=True)  # a run-away fit: at most -999 %
             if p_val < alpha and g >= min_gain and beyond and (best is None or g > best[0]):
                 best = (g, trial)
         if best is None:
             break
         model = best[1]
-    return _replace_torque_effects(model, est, val, alpha, tested, progress), tested
+    return replace_torque_effects(model, est, val, alpha, tested, progress), tested
 
 
-#: Effects that act as a torque in an equation, which a term of the library can stand in for (a cable that stiffens
-#: is a cable and a cubic term, not a stop).
-TORQUE_EFFECTS = {"yaw_stopper": "yaw"}
+#: Effects (by key) that a term of the library can imitate over a record, with the equation of that term: a cable that
+#: stiffens is a cable and a cubic term, not a stop; a constant pitch torque moves the beam as a pitch sensor offset
+#: does at small angles (``sin(psi + o)`` against ``sin(psi) + c / Mg``).
+TORQUE_EFFECTS = {"yaw_stopper:yaw": "yaw", "sensor_offset:pitch": "pitch"}
 
 
-def _replace_torque_effects(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, tested: list[dict[str, Any]],
-                            progress: bool) -> SelectedModel:
-    """A selected torque effect replaced by the best term proposed without it, where that explains the validation
-    windows significantly better (paired test) with a lower error."""
+def imitated(model: SelectedModel) -> bool:
+    """Whether the model holds an effect a term can imitate (:data:`TORQUE_EFFECTS`)."""
+    return any(s.cand.key in TORQUE_EFFECTS for s in model.effects)
+
+
+def replace_torque_effects(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, tested: list[dict[str, Any]],
+                           progress: bool) -> SelectedModel:
+    """A selected effect of :data:`TORQUE_EFFECTS` replaced by the best term proposed without it, where that explains
+    the validation windows significantly better (paired test) with a lower error."""
     for sel in list(model.effects):
-        eq = TORQUE_EFFECTS.get(sel.cand.effect)
+        eq = TORQUE_EFFECTS.get(sel.cand.key)
         if eq is None:
             continue
         rest = model.copy()
