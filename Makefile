@@ -16,7 +16,7 @@ test: setup lint
 
 # the fast tier for the edit loop: ruff, every unit test and one case of each diagnosis suite (no DDS graphs)
 check: setup lint
-	@$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist worksteal -p no:cacheprovider -m "not ros and not wallclock and (not suite or check)"
+	@$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist worksteal -p no:cacheprovider -m "not ros and not wallclock and not slow and (not suite or check)"
 
 lint: setup
 	@$(VENV)/bin/ruff check .

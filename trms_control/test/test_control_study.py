@@ -38,6 +38,7 @@ def test_printed_fopid_rows_are_recomputed_with_the_assumption_said():
     assert all(np.isfinite(r["node_law"]["overshoot_pct"]) for r in out)
 
 
+@pytest.mark.slow
 def test_tuned_iopid_rows_score_at_least_the_thesis_gains_inside_its_box():
     """The thesis budgets (20 iterations; swarm 50, population 100): every IOPID row is at least as good as the printed
     gains under the same criterion and loop; where the printed gains lie outside the thesis's own bounds (Table 4.1),

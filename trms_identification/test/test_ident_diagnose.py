@@ -136,6 +136,7 @@ REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"
 AERO = ["--input-limit", "24", "--input-scale", "0.104", "--window", "3", "--quiet"]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not REAL.is_dir(), reason="shared/data/real is not beside the repository")
 def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(tmp_path):
     """One rig, one controller, calibrated on the nominal record. The added-mass record is the nominal one
