@@ -56,3 +56,24 @@ def test_bad_files_are_refused_naming_file_and_problem(tmp_path, text, pattern):
     with pytest.raises(DatasetError, match=pattern) as info:
         load_csv(write(tmp_path, text))
     assert "data.csv" in str(info.value)
+
+
+def test_jittered_stamps_of_a_fixed_rate_record_are_taken_as_its_samples_and_a_stamp_far_off_is_not():
+    """A rig sampled every 10 ms and stamped on arrival (up to 4 ms late): the samples are kept as they are, on the
+    grid, and the report says how far the stamps were off; with one stamp two periods off, the record is resampled."""
+    from trms_identification.datasets import from_columns
+
+    rng = np.random.default_rng(2)
+    n = 2000
+    k = np.arange(n)
+    t = 0.01 * k + rng.uniform(0.0, 0.004, n)
+    cols = {"t": t, "u_main": np.sin(0.01 * k), "u_tail": np.cos(0.01 * k), "pitch": 0.001 * np.round(k / 7.0),
+            "yaw": 0.002 * k}
+    ds = from_columns("jittered", cols)
+    assert not ds.report.resampled and 0.0 < ds.report.jitter_s < 0.005
+    assert np.allclose(ds.t, 0.01 * k) and np.array_equal(ds.y[:, 0], cols["pitch"])  # the counts as taken, not blurred
+    assert "of a fixed grid" in ds.report.summary()
+    off = dict(cols, t=t.copy())
+    off["t"][1000:] += 0.02  # a stamp two periods late, and the rest after it: no longer one slot per sample
+    far = from_columns("late", off)
+    assert far.report.jitter_s == 0.0 and (far.report.resampled or far.report.gaps)
