@@ -10,6 +10,7 @@ verdicts, dishonest ``explained`` verdicts, and the time per case. The baseline 
 have is the nominal model itself: its validation error beside the extended model's.
 
     .venv/bin/python benchmarks/bench_diagnosis_accuracy.py --cases 240 --jobs 2 --out accuracy.jsonl
+    .venv/bin/python benchmarks/bench_diagnosis_accuracy.py --cases 3 --kinds term,term_effect,term_parameters,outside
 """
 
 from __future__ import annotations
@@ -25,13 +26,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "trms_identification" / "test"))
 
 
-def run_case(seed: int) -> dict:
-    """Draw case ``seed``, diagnose its record, judge the diagnosis."""
+def run_case(seed: int, kind: str | None = None) -> dict:
+    """Draw case ``seed`` (of ``kind``; None: the default mix), diagnose its record, judge the diagnosis."""
     import truth_plant
 
     from trms_identification.diagnosis import diagnose
 
-    case = truth_plant.draw_case(seed)
+    case = truth_plant.draw_case(seed, kind)
     start = time.perf_counter()
     d = diagnose(case.data)
     elapsed = time.perf_counter() - start
@@ -80,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="processes")
     ap.add_argument("--out", type=Path, default=None, help="JSON lines of every judged case")
     ap.add_argument("--summary", type=Path, default=None, help="summarise a JSON-lines file of an earlier run instead")
+    ap.add_argument("--kinds", default=None, help="comma-separated kinds of truth_plant.draw_case to draw each seed of (e.g. "
+                    "the missing-term kinds term,term_effect,term_parameters,outside); default: the default mix")
     args = ap.parse_args(argv)
     if args.summary:
         print(summary([json.loads(line) for line in args.summary.read_text().splitlines() if line.strip()]))
@@ -89,16 +92,18 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out.open("w") if args.out else None
     started = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
-        for i, done in enumerate(as_completed([pool.submit(run_case, s) for s in seeds]), 1):
+        kinds = args.kinds.split(",") if args.kinds else [None]
+        jobs = [pool.submit(run_case, s, k) for k in kinds for s in seeds]
+        for i, done in enumerate(as_completed(jobs), 1):
             r = done.result()
             rows.append(r)
             if out:
                 out.write(json.dumps(r, default=float) + "\n")
                 out.flush()
             mark = "ok " if r["right"] else "BAD"
-            print(f"[{i}/{len(seeds)}] {mark} seed {r['seed']} {r['kind']:10s} {r['elapsed_s']:6.1f} s  {r['truth']}\n"
+            print(f"[{i}/{len(jobs)}] {mark} seed {r['seed']} {r['kind']:10s} {r['elapsed_s']:6.1f} s  {r['truth']}\n"
                   f"      -> {r['verdict']} {[f[:3] for f in r['findings']]} false {r['false']} causes {r['causes']}", flush=True)
-    rows.sort(key=lambda r: r["seed"])
+    rows.sort(key=lambda r: (r["kind"], r["seed"]))
     print(summary(rows))
     print(json.dumps({"figure": "diagnosis_accuracy_independent_plant", "cases": len(rows),
                       "right_share": round(sum(r["right"] for r in rows) / max(len(rows), 1), 3),
