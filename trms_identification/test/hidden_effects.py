@@ -158,6 +158,7 @@ def make_case(seed: int, excitation: str, duration_s: float = 120.0, *, n_effect
         sp_pitch = rng.uniform(-0.3, 0.6, n // 500 + 2) * sp_scale[0]
         sp_yaw = rng.uniform(-1.5, 1.5, n // 500 + 2) * sp_scale[1]
     rows = []
+    redraw = bool(factors) and _attempt < 20
     reading = plant.reading()
     for k in range(n):
         if k < 200:
@@ -170,9 +171,11 @@ def make_case(seed: int, excitation: str, duration_s: float = 120.0, *, n_effect
         u1, u2 = float(np.clip(u1, -2.5, 2.5)), float(np.clip(u2, -2.5, 2.5))
         rows.append((reading.t, u1, u2, scale * reading.pitch, reading.yaw, scale * reading.pitch_rate + rng.normal(0, 0.01),
                      reading.yaw_rate + rng.normal(0, 0.01)))
+        if redraw and abs(rows[-1][3]) > PITCH_RANGE_RAD:
+            break  # this draw goes over the top: the rest of its record would be thrown away
         reading = plant.step(float(np.clip(u1, -saturation_v, saturation_v)), float(np.clip(u2, -saturation_v, saturation_v)))
     arr = np.array(rows)
-    if factors and np.max(np.abs(arr[:, 3])) > PITCH_RANGE_RAD and _attempt < 20:
+    if redraw and np.max(np.abs(arr[:, 3])) > PITCH_RANGE_RAD:
         return make_case(seed, excitation, duration_s, n_effects=n_effects, n_groups=n_groups, outside=outside, noise_rad=noise_rad,
                          _attempt=_attempt + 1)
     cols = {name: arr[:, i] for i, name in enumerate(("t", "u_main", "u_tail", "pitch", "yaw", "pitch_rate", "yaw_rate"))}

@@ -13,8 +13,10 @@ from trms_identification.datasets import Dataset
 from trms_sim.effects import Effect
 from trms_sim.params import ModelParams, default_params
 
-from .candidates import candidates, excited_rotors, parameter_groups
+from .candidates import ParameterGroup, candidates, excited_rotors, parameter_groups
+from .change import change_instead_of_drift, change_text
 from .findings import Finding, effect_findings, group_findings, note_admission
+from .model import SelectedModel
 from .selection import eliminate, final_refit, left, polish, search
 from .statistics import change_point, noise_level, paired_test
 from .terms import discover, imitated, replace_torque_effects
@@ -161,6 +163,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                   f"{'kept' if better else 'not kept'} (validation cost {c_a.sum():.4g} against {c_m.sum():.4g})", flush=True)
         if better:
             model, path = alt, 2
+    before_terms = model.copy()
     if terms:
         # what no effect and no parameter explains: a term of the library, proposed from the residual torque
         base = polish(model, est) if model.size else model
@@ -172,7 +175,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                                               progress=progress)
             tested += [{**t, "path": path} for t in tested_terms]
             if extended.size > base.size:
-                model = eliminate(extended, est, val, alpha, min_gain)
+                model = eliminate(extended, est, val, alpha, min_gain, noise)
             elif extended is not base:
                 model = extended
         elif imitated(base):  # within the noise's reach, but a term may fit better than an effect that imitates it
@@ -181,7 +184,27 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             tested += [{**t, "path": path} for t in tested_terms]
             if replaced is not base:
                 model = replaced
+    refit_from = model.copy()
     model, cov, dropped, cov_all = final_refit(model, np.arange(w), alpha)
+    if not _follows(model, val, y_nom_val, noise) and refit_from.size > before_terms.size:
+        # refitted on every window, the terms leave a model that runs away where the selection's did not (a
+        # negative damping met at a larger rate): the account without them
+        if progress:
+            print(f"  {model.names} run away when refitted on every window: without the terms", flush=True)
+        model, cov, dropped, cov_all = final_refit(before_terms, np.arange(w), alpha)
+    t_from = ds.t[win.idx[:, 0]]
+    rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
+    change = change_point(win.costs(y_nom, every)[0], t_from, ds.t[win.idx[:, -1]], rms_w)
+    if change is None and parameters:
+        # a change the nominal model's error does not show by a jump: parameters fitted on parts, on top of the model
+        # (a step named as a thrust drift: the change in the drift's place)
+        groups = [c for c in every_candidate if isinstance(c, ParameterGroup)]
+        reported, change = change_instead_of_drift(model, groups, est, val, t_from, alpha, min_gain, progress)
+        if progress and change is not None:
+            print(f"  {change_text(change)}", flush=True)
+        if reported is not model:
+            model, cov, more, cov_all = final_refit(reported, np.arange(w), alpha)
+            dropped += more
     effects = model.effect_list
     y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
     fit_extended = fits(win, y_ext_val, val)
@@ -199,8 +222,6 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         verdict = "none" if within else "unexplained"
     departures = _departures(win, y_nom_val, val, noise)
     departures_ext = _departures(win, y_ext_val, val, noise) if findings else departures
-    rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
-    change = change_point(win.costs(y_nom, every)[0], ds.t[win.idx[:, 0]], ds.t[win.idx[:, -1]], rms_w)
     series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
               "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
     return Diagnosis(verdict=verdict, findings=findings, fit_nominal={k: round(v, 2) for k, v in fit_nominal.items()},
@@ -208,6 +229,18 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                      noise_rad=noise, rms_nominal_rad=rms_nom, rms_extended_rad=rms_ext, departures=departures,
                      departures_extended=departures_ext, elapsed_s=time.monotonic() - started,
                      effects=effects, series=series, params=model.params(), dropped=dropped, change=change)
+
+
+def _follows(model: SelectedModel, val: np.ndarray, y_nom_val: np.ndarray, noise: dict[str, float]) -> bool:
+    """Whether ``model`` simulates the validation windows finitely and, per output, within 10 times the nominal
+    model's error (or the noise): a refit that ran into an unstable set does not."""
+    if not model.size:
+        return True
+    y = model.y(val)
+    if not np.all(np.isfinite(y)) or np.max(np.abs(y)) >= 1e3:  # (a simulation that overflowed is held at 1e3 rad)
+        return False
+    win = model.win0
+    return all(r <= 10.0 * max(rn, noise[o]) for r, rn, o in zip(rms(win, y, val), rms(win, y_nom_val, val), OUTPUTS))
 
 
 def _departures(win: Windows, y_nom: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[dict[str, Any]]:

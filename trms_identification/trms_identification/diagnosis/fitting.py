@@ -18,8 +18,10 @@ from .windows import Windows
 
 __all__ = ["RESIDUAL_CAP", "Fit", "fit_grid", "overrides", "residuals", "lsq", "covariance"]
 
-#: Largest residual size :func:`residuals` gives (squares summed over a record stay far below the float range).
-RESIDUAL_CAP = 1e100
+#: Largest residual size :func:`residuals` gives: squares summed over a record, and a finite-difference Jacobian's
+#: products (a column of a diverging trial over a step of 1e-4), stay far below the float range. A residual of an
+#: output over the square root of its energy is at most about 1 for any model that follows the record.
+RESIDUAL_CAP = 1e8
 
 
 def fit_grid(win: Windows, cand: Candidate, base: list[Effect], est: np.ndarray) -> tuple[dict[str, float], float]:
@@ -134,6 +136,11 @@ def lsq(win: Windows, effects: list[Effect], windows: np.ndarray, free: list[tup
     res = optimize.least_squares(fun, start, jac=jac, bounds=(lo, hi), method="trf", max_nfev=max_nfev, xtol=1e-6, ftol=1e-8,
                                  x_scale=scale)
     J = res.jac if res.jac is not None else jac(res.x)
+    if not (np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.fun)) and np.all(np.isfinite(J))):
+        # the fit ran into a model that diverges (a trial's overflow poisoned a step): the start is kept
+        res.x = start
+        res.fun = fun(start)
+        J = jac(start)
     fitted, j = [], k
     for (_c, p), ns in zip(slots, names):
         fitted.append({**p, **{n: float(res.x[j + i]) for i, n in enumerate(ns)}})

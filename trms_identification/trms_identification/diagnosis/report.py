@@ -16,6 +16,7 @@ from trms_sim.effects import effects_spec
 from trms_sim.params import ModelConfig, dump_config
 from trms_sim.terms import terms_spec
 
+from .change import change_text
 from .core import Diagnosis
 from .windows import OUTPUTS
 
@@ -132,17 +133,6 @@ def parameters_text(parameters: dict[str, dict[str, Any]], at_bound: list[str] |
                      + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v.get("ci95") else "")
                      + (" [at the search's bound: not a physical estimate]" if k in at_bound else "")
                      for k, v in parameters.items())
-
-
-def change_text(c: dict[str, Any]) -> str:
-    """The sentence that says where the nominal model's error changes within the record (``change_point``)."""
-    side = "from then on" if c["error"] == "rises" else "before it"
-    other = "before it" if c["error"] == "rises" else "from then on"
-    return (f"the nominal model's error changes at about {c['at_s']:g} s: every window {side} costs at least "
-            f"{c['cost_ratio']:g} times more than every window {other} ({c['windows_before']} windows before, "
-            f"{c['windows_after']} after). If the rig was changed then (a mass put on, a brake applied), one set of "
-            f"parameters and effects for both parts is a compromise: diagnose each part (--to {c['last_window_before_s'][0]:g}, "
-            f"--from {c['at_s']:g})")
 
 
 def _markdown(rep: dict[str, Any]) -> str:

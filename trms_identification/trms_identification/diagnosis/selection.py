@@ -23,7 +23,7 @@ from .model import Selected, SelectedModel, axis, with_candidate, with_joint_eff
 from .statistics import clustered_covariance, paired_test, wald_p
 from .windows import OUTPUTS, Windows, gain, rms
 
-__all__ = ["Trial", "search", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE"]
+__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE"]
 
 #: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
 #: cost is at most this many times the model's: redundant groups still in it cost a little.
@@ -39,7 +39,7 @@ class Trial:
     effect: Any  # the fitted effect, when it joins the model as it stands (``model`` is None)
     params: dict[str, float]  # its fitted parameters (a group's: the spec parameters' values)
     relative_gain: float  # the share of the model so far's validation cost it removes
-    gain: float  # what the acceptance asks of it: that share, or where larger one output's (windows.gain)
+    gain: float  # what the acceptance asks of it: that share, or where larger the lagging output's (lagging_output)
     p_value: float
     beyond: bool  # beyond the detection limit
     val_cost: np.ndarray  # (validation windows,) its cost per window
@@ -67,8 +67,10 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
-        if all(r <= stop_factor * noise[o] for r, o in zip(rms(win, y_cur, val), OUTPUTS)):
+        ratios = [r / noise[o] for r, o in zip(rms(win, y_cur, val), OUTPUTS)]
+        if all(r <= stop_factor for r in ratios):
             break
+        lagging = lagging_output(ratios)
         trials: list[Trial] = []
         base = model.effect_list
         taken = {c.key for c in model.items}
@@ -103,7 +105,10 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             cv = win.costs(yv[None], val)[0]
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
-            g = gain(current_po, win.output_costs(yv[None], val)[0])
+            po = win.output_costs(yv[None], val)[0]
+            g = gain(current_po, po)
+            if lagging is not None:
+                g = max(g, gain(current_po[lagging], po[lagging]))
             _, p_val = paired_test(d)
             record = {"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
                       **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
@@ -154,11 +159,28 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
         # the next round tries every other candidate on top of this one (one that the first effect's
         # error hid can rank low in this round)
         pool = [t.cand for t in trials if t.cand is not cand]
-    model = eliminate(model, est, val, alpha, min_gain)
+    model = eliminate(model, est, val, alpha, min_gain, noise)
     if parameters:
         model = swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
                      est, val, alpha, min_gain, floor=win.noise_cost(val, noise))
     return model, tested, first
+
+
+#: An output whose validation error is still this many times its noise while the other's is at most half as far
+#: (in noise units) lags behind: a candidate may then be accepted on that output's share of the error alone. The
+#: energy normalisation of the cost makes a yaw left far above its noise a small share of the total beside a pitch
+#: near its own (a wrong yaw inertia beside a larger pitch cause); only the output that lags is judged so, not one
+#: near its noise, where a small share is chance or a neighbour's imitation.
+LAGGING_FACTOR = 5.0
+
+
+def lagging_output(ratios: list[float]) -> int | None:
+    """The index of the output that lags (its RMS error over its noise in ``ratios``), or None."""
+    i = int(np.argmax(ratios))
+    others = [r for j, r in enumerate(ratios) if j != i]
+    if ratios[i] > LAGGING_FACTOR and all(2.0 * r <= ratios[i] for r in others):
+        return i
+    return None
 
 
 def polish(model: SelectedModel, est: np.ndarray) -> SelectedModel:
@@ -275,20 +297,31 @@ def _replacement(model: SelectedModel, cost_w: np.ndarray, trial: SelectedModel,
     return ((trial.size, float(c_w.sum())), trial) if ok else None
 
 
-def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float) -> SelectedModel:
+def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float,
+              noise: dict[str, float] | None = None) -> SelectedModel:
     """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
     well is taken out; the weakest first, until every one left is needed. With too few validation windows
     for their test to pass whatever the data (four or fewer: p >= 0.0625), a term is needed when it passes
-    over both folds, the test it was accepted by (else every term but one would go)."""
+    over both folds, the test it was accepted by (else every term but one would go). With the data's
+    ``noise``, an item is needed on the share of the output that lags without it (:func:`lagging_output`), as
+    forward selection accepted it."""
     too_few = 0.5 ** val.size >= alpha
     while model.size > 1:
         cost = model.cost(val)
+        po = model.output_cost(val) if noise is not None else None
         worst = None
         on_val = None  # everything fitted on the validation windows, for a second fold
         for item in model.items:
             m = without(model, item, est)
-            d = m.cost(val) - cost
+            y_m = m.y(val)
+            mw = m.window()
+            d = mw.costs(y_m[None], val)[0] - cost
             rel = float(d.sum() / max(cost.sum(), 1e-12))
+            if noise is not None:
+                lag = lagging_output([r / noise[o] for r, o in zip(rms(mw, y_m, val), OUTPUTS)])
+                if lag is not None:
+                    po_m = mw.output_costs(y_m[None], val)[0]
+                    rel = max(rel, float((po_m[lag] - po[lag]) / max(po[lag], 1e-12)))
             _, p_val = paired_test(d)
             if too_few and not p_val < alpha and rel >= min_gain:
                 if on_val is None:
