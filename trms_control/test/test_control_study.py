@@ -62,6 +62,7 @@ def test_tuned_iopid_rows_score_at_least_the_thesis_gains_inside_its_box():
     assert not any("unbounded" in r for r in study["rows"] if r not in outside)
 
 
+@pytest.mark.slow
 def test_study_writes_tables_json_and_figures(tmp_path, capsys):
     assert main(["--out", str(tmp_path), "--iterations", "1", "--population", "4", "--axes", "azimuth", "--quiet"]) == 0
     study = json.loads((tmp_path / "study.json").read_text())

@@ -329,6 +329,7 @@ def test_a_batch_row_is_the_simulation_alone_bit_for_bit():
     assert fit.x.size == 0 and fit.effect_values == [{"delay_s": 0.1}] and fit.cost > 0
 
 
+@pytest.mark.slow
 def test_the_windows_signed_rank_test_gives_scipys_p_values():
     """Thirteen windows or fewer with a tie or a zero: the p-value is counted over every sign assignment in
     one array (scipy.stats.wilcoxon runs its permutation test there, one call per assignment); it must be

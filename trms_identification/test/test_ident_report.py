@@ -113,6 +113,7 @@ def test_an_unstable_identified_model_is_a_failed_fit_not_a_fit_of_minus_million
     assert abs(unstable_pole(rhp, DT)) > 1.0 and unstable_pole(OutputErrorModel(TRUE_PITCH, DT, 0.0, 0), DT) is None
 
 
+@pytest.mark.slow
 def test_a_closed_loop_record_is_named_and_held_voltages_are_not(tmp_path):
     """A record under PID on both axes (the truth plant's controller: the voltage computed from the reading) is named
     closed loop, with what that means for each method and what fits; the same rig under held random voltages is not;
