@@ -61,6 +61,9 @@ class CompareError(ValueError):
 DEFAULT_DERIVATIVE_FILTER_S = 0.05
 
 
+#: How much longer than the experiment the HIL graph runs (s): its start delay under load, and the shutdown after.
+HIL_START_MARGIN_S = 8.0
+
 def _demo_gains() -> dict[str, dict[str, Any]]:
     """The demo's gains (tuned on the nominal model), with the derivative filter a rig's encoder needs."""
     cfg = yaml.safe_load((resources.files("trms_bringup") / "data" / "demo_closed_loop.yaml").read_text())
@@ -167,8 +170,11 @@ def run_hil(exp: dict[str, Any], out: Path, *, model_file: str | None = None, ri
         for node, section in (("trms_pitch_controller", "pitch_controller"), ("trms_yaw_controller", "yaw_controller")):
             sets += [f"{node}.{k}={json.dumps(v)}" for k, v in exp["gains"][section].items()]
         bag = out / "bag"
+        # the set-point generator counts from the first state it hears, which comes a moment after the graph starts
+        # (seconds on a loaded machine): the run lasts long enough that the record, aligned at its first step, still
+        # holds the whole experiment under a running loop
         cmd = [sys.executable, "-m", "trms_bringup.cli.bringup", "rig", "--record", str(bag), "--overwrite", "--isolated",
-               "--duration", f"{float(exp['duration_s']) + 2.0:g}", "--logs", str(out / "logs")]
+               "--duration", f"{float(exp['duration_s']) + HIL_START_MARGIN_S:g}", "--logs", str(out / "logs")]
         for s in sets:
             cmd += ["--set", s]
         log = out / "launch.log"
