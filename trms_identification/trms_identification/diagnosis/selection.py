@@ -64,7 +64,6 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     tested: list[dict[str, Any]] = []
     current_val_cost = cost_nom_val
     current_po = win.output_costs(y_nom_val[None], val)[0]
-    two_folds: set[str] = set()  # the keys accepted by the test over both folds
     for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
@@ -157,12 +156,10 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
         current_val_cost = cv
         current_po = win.output_costs(model.y(val)[None], val)[0]
         first = first or cand.key
-        if best.record.get("folds") == 2:
-            two_folds.add(cand.key)
         # the next round tries every other candidate on top of this one (one that the first effect's
         # error hid can rank low in this round)
         pool = [t.cand for t in trials if t.cand is not cand]
-    model = eliminate(model, est, val, alpha, min_gain, noise, frozenset(two_folds))
+    model = eliminate(model, est, val, alpha, min_gain, noise)
     if parameters:
         model = swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
                      est, val, alpha, min_gain, floor=win.noise_cost(val, noise))
@@ -301,14 +298,13 @@ def _replacement(model: SelectedModel, cost_w: np.ndarray, trial: SelectedModel,
 
 
 def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float,
-              noise: dict[str, float] | None = None, two_folds: frozenset[str] = frozenset()) -> SelectedModel:
+              noise: dict[str, float] | None = None) -> SelectedModel:
     """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
     well is taken out; the weakest first, until every one left is needed. With too few validation windows
     for their test to pass whatever the data (four or fewer: p >= 0.0625), a term is needed when it passes
     over both folds, the test it was accepted by (else every term but one would go). With the data's
     ``noise``, an item is needed on the share of the output that lags without it (:func:`lagging_output`), as
-    forward selection accepted it; an item accepted over both folds (``two_folds``: keys) is judged over both
-    folds again (an effect met in a few windows: a yaw cable held in two of six validation windows would go)."""
+    forward selection accepted it."""
     too_few = 0.5 ** val.size >= alpha
     while model.size > 1:
         cost = model.cost(val)
@@ -327,7 +323,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                     po_m = mw.output_costs(y_m[None], val)[0]
                     rel = max(rel, float((po_m[lag] - po[lag]) / max(po[lag], 1e-12)))
             _, p_val = paired_test(d)
-            if (too_few or item.key in two_folds) and not p_val < alpha and rel >= min_gain:
+            if too_few and not p_val < alpha and rel >= min_gain:
                 if on_val is None:
                     on_val = polish(model, val)
                 d_est = m.cost(est) - on_val.cost(est)
