@@ -184,9 +184,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             tested += [{**t, "path": path} for t in tested_terms]
             if replaced is not base:
                 model = replaced
-    refit_from = model.copy()
+    with_terms = model.size > before_terms.size
     model, cov, dropped, cov_all = final_refit(model, np.arange(w), alpha)
-    if not _follows(model, val, y_nom_val, noise) and refit_from.size > before_terms.size:
+    if with_terms and not _follows(model, val, rms_nom, noise):
         # refitted on every window, the terms leave a model that runs away where the selection's did not (a
         # negative damping met at a larger rate): the account without them
         if progress:
@@ -231,16 +231,15 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                      effects=effects, series=series, params=model.params(), dropped=dropped, change=change)
 
 
-def _follows(model: SelectedModel, val: np.ndarray, y_nom_val: np.ndarray, noise: dict[str, float]) -> bool:
+def _follows(model: SelectedModel, val: np.ndarray, rms_nom: dict[str, float], noise: dict[str, float]) -> bool:
     """Whether ``model`` simulates the validation windows finitely and, per output, within 10 times the nominal
-    model's error (or the noise): a refit that ran into an unstable set does not."""
+    model's RMS error there (``rms_nom``, rad) or the noise: a refit that ran into an unstable set does not."""
     if not model.size:
         return True
     y = model.y(val)
     if not np.all(np.isfinite(y)) or np.max(np.abs(y)) >= 1e3:  # (a simulation that overflowed is held at 1e3 rad)
         return False
-    win = model.win0
-    return all(r <= 10.0 * max(rn, noise[o]) for r, rn, o in zip(rms(win, y, val), rms(win, y_nom_val, val), OUTPUTS))
+    return all(r <= 10.0 * max(rms_nom[o], noise[o]) for r, o in zip(rms(model.win0, y, val), OUTPUTS))
 
 
 def _departures(win: Windows, y_nom: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[dict[str, Any]]:
