@@ -25,12 +25,12 @@ from trms_sim.model import make_derivative
 from trms_sim.terms import TERM_LIBRARY, TermTorques, allowed, evaluate
 
 from .candidates import Candidate
-from .model import Selected, SelectedModel, with_candidate
+from .model import Selected, SelectedModel, axis, with_candidate, without
 from .statistics import paired_test
 from .windows import OUTPUTS, Windows, gain, rms
 
 __all__ = ["TermCandidate", "TERM_DETECTION_NM", "MAX_TERMS", "TORQUE_EFFECTS", "residual_torques", "propose", "discover",
-           "imitated", "replace_torque_effects"]
+           "imitated", "replace_torque_effects", "replace_groups"]
 
 #: Smallest RMS torque (N m, over the estimation windows) a term must add to be one.
 TERM_DETECTION_NM = 0.002
@@ -181,7 +181,48 @@ def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarra
         if best is None:
             break
         model = best[1]
+    model = replace_groups(model, est, val, alpha, min_gain, tested, progress)
     return replace_torque_effects(model, est, val, alpha, tested, progress), tested
+
+
+#: The library's functions of a rotor's own state: a group of that rotor (its thrust, its lag) is not replaced by one,
+#: which is the group's shape again (a main thrust a little higher is a torque in ``tau1`` on pitch).
+ROTOR_FUNCTIONS = {"main": ("tau1", "tau1*abs(tau1)"), "tail": ("tau2", "tau2*abs(tau2)")}
+
+
+def replace_groups(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float,
+                   tested: list[dict[str, Any]], progress: bool) -> SelectedModel:
+    """An accepted parameter group replaced by the best term proposed on its equation without it, where that
+    explains the validation windows significantly better (paired test) and by ``min_gain`` (never by a function of
+    the group's own rotor: :data:`ROTOR_FUNCTIONS`). Selection takes a
+    group before any term: at the hovers of a closed loop a yaw torque in ``sin(psi)`` hardly changes and a tail
+    thrust a little lower holds most of it, which leaves the term below its detection limit beside the group."""
+    for group in list(model.groups):
+        if group not in model.groups:
+            continue
+        eq = axis(group)
+        rest = without(model, group, est)
+        cost = model.cost(val)
+        taken = {s.cand.key for s in rest.effects}
+        best = None
+        own = ROTOR_FUNCTIONS.get(group.channel, ())
+        for cand in (c for c in _candidates(rest, est, taken) if c.channel == eq and c.function not in own):
+            trial, _fit = with_candidate(rest, cand, est)
+            p = trial.effects[-1].params
+            d = cost - trial.cost(val)
+            rel = float(d.sum() / max(cost.sum(), 1e-12))
+            p_val = paired_test(d)[1]
+            tested.append({"effect": "term", "channel": eq, "round": 0, "function": cand.function, "replaces": group.name,
+                           "parameters": {cand.function: round(p["coefficient"], 6)}, "relative_gain": round(rel, 4),
+                           "p_value": p_val, "folds": 1})
+            if progress:
+                print(f"  in place of {group.name}: {cand.key:36s} {p['coefficient']:+.4g} N m  gain {100 * max(rel, -9.99):5.1f} %"
+                      f"  p = {p_val:.2g}", flush=True)
+            if p_val < alpha and rel >= min_gain and cand.beyond_limits(p) and (best is None or rel > best[0]):
+                best = (rel, trial)
+        if best is not None:
+            model = best[1]
+    return model
 
 
 #: Effects (by key) that a term of the library can imitate over a record, with the equation of that term: a cable that
