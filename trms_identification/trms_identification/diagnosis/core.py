@@ -174,7 +174,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             extended, tested_terms = discover(base, win, est, val, noise, alpha=alpha, min_gain=min_gain, stop_factor=stop_factor,
                                               progress=progress)
             tested += [{**t, "path": path} for t in tested_terms]
-            if extended.size > base.size or any(isinstance(i, ParameterGroup) for i in base.items if i not in extended.items):
+            if extended.size > base.size or len(extended.groups) < len(base.groups):
                 # a term added, or one in a group's place: what the rest explains as well goes
                 model = eliminate(extended, est, val, alpha, min_gain, noise)
             elif extended is not base:

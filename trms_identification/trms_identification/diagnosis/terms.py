@@ -14,6 +14,7 @@ of a parameter or an effect is not in the library's list for its equation, so it
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -194,35 +195,43 @@ def replace_groups(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha
                    tested: list[dict[str, Any]], progress: bool) -> SelectedModel:
     """An accepted parameter group replaced by the best term proposed on its equation without it, where that
     explains the validation windows significantly better (paired test) and by ``min_gain`` (never by a function of
-    the group's own rotor: :data:`ROTOR_FUNCTIONS`). Selection takes a
-    group before any term: at the hovers of a closed loop a yaw torque in ``sin(psi)`` hardly changes and a tail
-    thrust a little lower holds most of it, which leaves the term below its detection limit beside the group."""
+    the group's own rotor: :data:`ROTOR_FUNCTIONS`). Selection takes a group before any term: at the hovers of a
+    closed loop a yaw torque in ``sin(psi)`` hardly changes and a tail thrust a little lower holds most of it, which
+    leaves the term below its detection limit beside the group."""
     for group in list(model.groups):
         if group not in model.groups:
             continue
-        eq = axis(group)
-        rest = without(model, group, est)
-        cost = model.cost(val)
-        taken = {s.cand.key for s in rest.effects}
         best = None
-        own = ROTOR_FUNCTIONS.get(group.channel, ())
-        for cand in (c for c in _candidates(rest, est, taken) if c.channel == eq and c.function not in own):
-            trial, _fit = with_candidate(rest, cand, est)
-            p = trial.effects[-1].params
-            d = cost - trial.cost(val)
-            rel = float(d.sum() / max(cost.sum(), 1e-12))
-            p_val = paired_test(d)[1]
-            tested.append({"effect": "term", "channel": eq, "round": 0, "function": cand.function, "replaces": group.name,
-                           "parameters": {cand.function: round(p["coefficient"], 6)}, "relative_gain": round(rel, 4),
-                           "p_value": p_val, "folds": 1})
-            if progress:
-                print(f"  in place of {group.name}: {cand.key:36s} {p['coefficient']:+.4g} N m  gain {100 * max(rel, -9.99):5.1f} %"
-                      f"  p = {p_val:.2g}", flush=True)
-            if p_val < alpha and rel >= min_gain and cand.beyond_limits(p) and (best is None or rel > best[0]):
+        for trial, rel, p_val, beyond in _in_place(model, without(model, group, est), axis(group), group.name, est, val,
+                                                   tested, progress, skip=ROTOR_FUNCTIONS.get(group.channel, ())):
+            if p_val < alpha and rel >= min_gain and beyond and (best is None or rel > best[0]):
                 best = (rel, trial)
         if best is not None:
             model = best[1]
     return model
+
+
+def _in_place(model: SelectedModel, rest: SelectedModel, eq: str, replaces: str, est: np.ndarray, val: np.ndarray,
+              tested: list[dict[str, Any]], progress: bool, skip: tuple[str, ...] = ()
+              ) -> Iterator[tuple[SelectedModel, float, float, bool]]:
+    """Each term proposed on equation ``eq`` for ``rest`` (``model`` without the item ``replaces``), fitted on ``est``
+    and recorded in ``tested``: (the model with it, the validation cost it removes as a share of ``model``'s, the
+    paired test's p over the validation windows, whether the term is beyond its detection limit)."""
+    cost = model.cost(val)
+    taken = {s.cand.key for s in rest.effects}
+    for cand in (c for c in _candidates(rest, est, taken) if c.channel == eq and c.function not in skip):
+        trial, _fit = with_candidate(rest, cand, est)
+        p = trial.effects[-1].params
+        d = cost - trial.cost(val)
+        rel = float(d.sum() / max(cost.sum(), 1e-12))
+        p_val = paired_test(d)[1]
+        tested.append({"effect": "term", "channel": eq, "round": 0, "function": cand.function, "replaces": replaces,
+                       "parameters": {cand.function: round(p["coefficient"], 6)}, "relative_gain": round(rel, 4),
+                       "p_value": p_val, "folds": 1})
+        if progress:
+            print(f"  in place of {replaces}: {cand.key:36s} {p['coefficient']:+.4g} N m  gain {100 * max(rel, -9.99):5.1f} %"
+                  f"  p = {p_val:.2g}", flush=True)
+        yield trial, rel, p_val, cand.beyond_limits(p)
 
 
 #: Effects (by key) that a term of the library can imitate over a record, with the equation of that term: a cable that
@@ -238,27 +247,16 @@ def imitated(model: SelectedModel) -> bool:
 
 def replace_torque_effects(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, tested: list[dict[str, Any]],
                            progress: bool) -> SelectedModel:
-    """A selected effect of :data:`TORQUE_EFFECTS` replaced by the best term proposed without it, where that explains
-    the validation windows significantly better (paired test) with a lower error."""
+    """A selected effect of :data:`TORQUE_EFFECTS` replaced by the first term proposed without it (in the pursuit's
+    order) that explains the validation windows significantly better (paired test) with a lower error."""
     for sel in list(model.effects):
         eq = TORQUE_EFFECTS.get(sel.cand.key)
         if eq is None:
             continue
         rest = model.copy()
         rest.effects = [s for s in rest.effects if s is not sel]
-        cost = model.cost(val)
-        taken = {s.cand.key for s in rest.effects}
-        for cand in (c for c in _candidates(rest, est, taken) if c.channel == eq):
-            trial, _fit = with_candidate(rest, cand, est)
-            p = trial.effects[-1].params
-            d = cost - trial.cost(val)
-            p_val = paired_test(d)[1]
-            tested.append({"effect": "term", "channel": eq, "round": 0, "function": cand.function, "replaces": sel.cand.key,
-                           "parameters": {cand.function: round(p["coefficient"], 6)}, "relative_gain":
-                           round(float(d.sum() / max(cost.sum(), 1e-12)), 4), "p_value": p_val, "folds": 1})
-            if progress:
-                print(f"  in place of {sel.cand.key}: {cand.key:36s} {p['coefficient']:+.4g} N m  p = {p_val:.2g}", flush=True)
-            if p_val < alpha and d.sum() > 0 and cand.beyond_limits(p):
+        for trial, rel, p_val, beyond in _in_place(model, rest, eq, sel.cand.key, est, val, tested, progress):
+            if p_val < alpha and rel > 0 and beyond:
                 model = trial
                 break
     return model
