@@ -14,6 +14,7 @@ from trms_identification.diagnosis import Finding, calibrate, candidates, change
 from trms_identification.diagnosis.cli import main
 from trms_identification.diagnosis.findings import note_admission
 from trms_identification.diagnosis.fitting import RESIDUAL_CAP, lsq, overrides, residuals
+from trms_identification.diagnosis.report import parameters_text
 from trms_identification.diagnosis.statistics import paired_test
 from trms_identification.diagnosis.windows import Windows, zoh
 from trms_sim import simulate
@@ -103,6 +104,17 @@ def test_a_wrong_parameter_is_a_finding_in_the_spec_form_and_extended_yaml_carri
                                                                       for k, f in case.factors.items()}))
     extended, nominal = simulate(u, 0.01, params=cfg.params), simulate(u, 0.01)
     assert np.max(np.abs(extended.pitch - truth.pitch)) < 0.2 * np.max(np.abs(nominal.pitch - truth.pitch))
+
+
+def test_a_findings_line_gives_a_terms_interval_without_a_nominal_value():
+    """A missing term has no nominal value (the nominal model lacks it); its interval is still given. Reports with a
+    term and an interval once failed to be written (KeyError)."""
+    term = parameters_text({"tau2": {"value": -0.0545, "ci95": [-0.0576, -0.0514], "unit": "N m"}})
+    assert term == "tau2 = -0.0545 N m (95 % -0.0576..-0.0514)"
+    wrong = parameters_text({"I1": {"value": 0.1, "nominal": 0.068, "ci95": [0.09, 0.11], "unit": "kg m^2"},
+                             "B1psi": {"value": 0.5, "nominal": 0.006, "ci95": None, "unit": "N m s/rad"}}, ["B1psi"])
+    assert wrong == ("I1 = 0.1 kg m^2 (nominal 0.068, 95 % 0.09..0.11), "
+                     "B1psi = 0.5 N m s/rad (nominal 0.006) [at the search's bound: not a physical estimate]")
 
 
 def test_calibration_fits_every_parameter_at_once_and_flags_a_bound():

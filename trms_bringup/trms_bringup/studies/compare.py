@@ -64,6 +64,12 @@ DEFAULT_DERIVATIVE_FILTER_S = 0.05
 #: How much longer than the experiment the HIL graph runs (s): its start delay under load, and the shutdown after.
 HIL_START_MARGIN_S = 8.0
 
+#: The diagnosis's simulation window on the HIL record, s. A 60 s experiment gives 15 windows, 7 of them validating
+#: (the paired test's smallest p is 1/128); with the diagnosis's default of 5 s it gives 6, where one window that the
+#: yaw's limit cycle on the encoder's counts turns the other way leaves the right account above p = 0.05: on three
+#: HIL records of the test's drawn rig (a main dead zone, a yaw cable) 5 s windows named the cable once, 4 s thrice.
+DIAGNOSIS_WINDOW_S = 4.0
+
 def _demo_gains() -> dict[str, dict[str, Any]]:
     """The demo's gains (tuned on the nominal model), with the derivative filter a rig's encoder needs."""
     cfg = yaml.safe_load((resources.files("trms_bringup") / "data" / "demo_closed_loop.yaml").read_text())
@@ -326,7 +332,7 @@ def unstable(ds: Any) -> str | None:
     return None
 
 
-def _diagnose(ds: Any, model_file: str | None, out: Path, progress: bool) -> Any:
+def _diagnose(ds: Any, model_file: str | None, out: Path, progress: bool, window_s: float = DIAGNOSIS_WINDOW_S) -> Any:
     from trms_identification.diagnosis import diagnose
     from trms_identification.diagnosis.report import write_report
     from trms_sim.params import load_config
@@ -336,7 +342,7 @@ def _diagnose(ds: Any, model_file: str | None, out: Path, progress: bool) -> Any
     if model_effects(base):
         raise CompareError(f"{model_file}: the MIL model carries effects or terms; the diagnosis starts from a model's parameters "
                            "(give a parameter file without them as --mil-model)")
-    d = diagnose(ds, params=base.params, progress=progress)
+    d = diagnose(ds, params=base.params, window_s=window_s, progress=progress)
     write_report(d, out, str(ds.report.source), base)
     return d
 
@@ -380,10 +386,10 @@ def _retune(d: Any, gains: dict[str, Any], profile: Any, *, iterations: int, pop
 
 def compare(exp: dict[str, Any], out: Path, *, model_file: str | None = None, mil_model: str | None = None, rig: str | None = None,
             key_file: str = "", improve: bool = False, noise_rad: float = 0.0, counts: int = 4096, tune_iterations: int = 30,
-            tune_population: int = 30,
+            tune_population: int = 30, window_s: float = DIAGNOSIS_WINDOW_S,
             progress: bool = True, overwrite: bool = False) -> dict[str, Any]:
-    """Run the comparison (module docstring); returns what compare.json holds. overwrite: replace the runs
-    of an earlier comparison in out."""
+    """Run the comparison (module docstring); returns what compare.json holds. window_s: the diagnosis's simulation
+    window on the HIL record, s; overwrite: replace the runs of an earlier comparison in out."""
     runs = [out / d for d in ("mil", "hil", "hil_improved", "diagnosis") if (out / d).exists()]
     if runs and not overwrite:
         raise CompareError(f"{out}: holds an earlier comparison ({', '.join(r.name for r in runs)}); give another --out or "
@@ -415,7 +421,7 @@ def compare(exp: dict[str, Any], out: Path, *, model_file: str | None = None, mi
         raise CompareError("the MIL and HIL records hold different set-point steps (was a run cut short?)")
     plot = _plot({"MIL": mil, "HIL": hil_same}, out / "compare.png")
     say("diagnosis of the HIL record against the MIL model ...", flush=True)
-    d = _diagnose(hil, mil_model, out / "diagnosis", progress=False)
+    d = _diagnose(hil, mil_model, out / "diagnosis", progress=False, window_s=window_s)
     result: dict[str, Any] = {"experiment": exp, "model_file": model_file, "mil_model": mil_model or "feedback_33_220", "rig": rig,
                               "mil": rows_mil, "hil": rows_hil, "cost_mil": record_cost(rows_mil), "cost_hil": record_cost(rows_hil),
                               "plot": plot.name, "diagnosis": {"verdict": d.verdict, "findings": [_finding(f) for f in d.findings],
@@ -516,6 +522,8 @@ def main(argv: list[str] | None = None, prog: str = "trms compare") -> int:
                     "the emulator's, the bridge's calibration and the MIL sensor's")
     ap.add_argument("--noise-rad", type=float, default=0.0, help="white noise on the readings, rad: the emulator's and the MIL "
                     "sensor's (default 0: the encoder's counts only)")
+    ap.add_argument("--window", type=float, default=DIAGNOSIS_WINDOW_S, help="the diagnosis's simulation window on the HIL "
+                    f"record, s (default {DIAGNOSIS_WINDOW_S:g})")
     ap.add_argument("--improve", action="store_true", help="retune on the diagnosed model and run the rig again")
     ap.add_argument("--out", type=Path, default=Path("compare"), help="output folder (default compare/)")
     ap.add_argument("--overwrite", action="store_true", help="replace the runs of an earlier comparison in --out")
@@ -530,7 +538,8 @@ def main(argv: list[str] | None = None, prog: str = "trms compare") -> int:
 
             load_config(args.model_file)  # an unknown effect or a bad value: said now, before any run
         r = compare(exp, args.out, model_file=args.model_file, mil_model=args.mil_model, rig=args.rig, key_file=args.key_file,
-                    improve=args.improve, noise_rad=args.noise_rad, counts=args.counts, overwrite=args.overwrite)
+                    improve=args.improve, noise_rad=args.noise_rad, counts=args.counts, window_s=args.window,
+                    overwrite=args.overwrite)
     except CompareError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 1

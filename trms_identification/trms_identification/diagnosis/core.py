@@ -87,7 +87,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         ``stop_factor`` times the noise.
     parameters, terms
         Also test wrong parameter groups; also search the library of missing terms when the selected model
-        leaves the error above ``noise_factor`` times the noise (where the verdict would be partly_explained).
+        leaves the error above ``noise_factor`` times the noise (where the verdict would be partly_explained)
+        and the record holds no change of the rig (:func:`~.statistics.change_point`).
 
     Returns
     -------
@@ -164,7 +165,15 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         if better:
             model, path = alt, 2
     before_terms = model.copy()
-    if terms:
+    t_from = ds.t[win.idx[:, 0]]
+    rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
+    change = change_point(win.costs(y_nom, every)[0], t_from, ds.t[win.idx[:, -1]], rms_w)
+    if terms and change is not None and progress:
+        print("  the rig changes within the record: no missing term is searched over both parts", flush=True)
+    if terms and change is None:
+        # (over a record whose rig changes a fixed function of the state that follows the change stands in for it:
+        # on the real added-mass record a pitch torque in the tail rotor's state, which the yaw loop moves after
+        # the mass went on; the report says to diagnose each part)
         # what no effect and no parameter explains: a term of the library, proposed from the residual torque
         base = polish(model, est) if model.size else model
         ratios = {o: r / noise[o] for r, o in zip(rms(win, base.y(val) if base.size else y_nom_val, val), OUTPUTS)}
@@ -193,9 +202,6 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         if progress:
             print(f"  {model.names} run away when refitted on every window: without the terms", flush=True)
         model, cov, dropped, cov_all = final_refit(before_terms, np.arange(w), alpha)
-    t_from = ds.t[win.idx[:, 0]]
-    rms_w = np.sqrt(np.mean((y_nom[0] - win.y_win[every]) ** 2, axis=1))  # (windows, outputs), rad
-    change = change_point(win.costs(y_nom, every)[0], t_from, ds.t[win.idx[:, -1]], rms_w)
     if change is None and parameters:
         # a change the nominal model's error does not show by a jump: parameters fitted on parts, on top of the model
         # (a step named as a thrust drift: the change in the drift's place)

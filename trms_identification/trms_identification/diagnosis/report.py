@@ -128,11 +128,14 @@ def _plots(d: Diagnosis, out: Path) -> list[str]:
 
 
 def parameters_text(parameters: dict[str, dict[str, Any]], at_bound: list[str] | tuple[str, ...] = ()) -> str:
-    """A finding's parameters in one line: value and unit, and for a wrong parameter its nominal value and 95 % interval."""
-    return ", ".join(f"{k} = {v['value']:.4g} {v['unit']}"
-                     + (f" (nominal {v['nominal']:.4g}, 95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v.get("ci95") else "")
-                     + (" [at the search's bound: not a physical estimate]" if k in at_bound else "")
-                     for k, v in parameters.items())
+    """A finding's parameters in one line: value and unit, its nominal value where it has one (a wrong parameter; a
+    missing term has none) and its 95 % interval where the data bounds it."""
+    def one(k: str, v: dict[str, Any]) -> str:
+        extra = ([f"nominal {v['nominal']:.4g}"] if v.get("nominal") is not None else []) + (
+            [f"95 % {v['ci95'][0]:.4g}..{v['ci95'][1]:.4g}"] if v.get("ci95") else [])
+        return (f"{k} = {v['value']:.4g} {v['unit']}" + (f" ({', '.join(extra)})" if extra else "")
+                + (" [at the search's bound: not a physical estimate]" if k in at_bound else ""))
+    return ", ".join(one(k, v) for k, v in parameters.items())
 
 
 def _markdown(rep: dict[str, Any]) -> str:
