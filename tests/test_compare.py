@@ -30,7 +30,9 @@ def test_mil_and_hil_agree_on_the_nominal_emulator(tmp_path):
     assert [row["step"] for row in r["mil"]] == [row["step"] for row in r["hil"]]
     for m, h in zip(r["mil"], r["hil"], strict=True):  # the same steps, the same responses
         assert abs(h["itae"] - m["itae"]) <= 0.1 * m["itae"] + 0.05, (m, h)
-        assert abs(h["overshoot_pct"] - m["overshoot_pct"]) <= 3.0, (m, h)
+        # 3 points, or 15 % of a large overshoot: the yaw step starts from the limit cycle on the encoder's counts,
+        # in whatever phase real time gives it (44.0 % in MIL against 49.7 % in one HIL run, its ITAE 6 % apart)
+        assert abs(h["overshoot_pct"] - m["overshoot_pct"]) <= max(3.0, 0.15 * m["overshoot_pct"]), (m, h)
     assert abs(r["cost_hil"] - r["cost_mil"]) <= 0.1 * r["cost_mil"]
     pitch, yaw = _trajectory_rms_rad(tmp_path)
     assert pitch < 0.002 and yaw < 0.01, (pitch, yaw)  # the encoder's 1.5 mrad counts, yaw's limit cycle on them
