@@ -65,9 +65,10 @@ DEFAULT_DERIVATIVE_FILTER_S = 0.05
 HIL_START_MARGIN_S = 8.0
 
 #: The diagnosis's simulation window on the HIL record, s. A 60 s experiment gives 15 windows, 7 of them validating
-#: (the paired test's smallest p is 1/128); with the diagnosis's default of 5 s it gives 6, where one window that the
-#: yaw's limit cycle on the encoder's counts turns the other way leaves the right account above p = 0.05: on three
-#: HIL records of the test's drawn rig (a main dead zone, a yaw cable) 5 s windows named the cable once, 4 s thrice.
+#: (the paired test's smallest p is 1/128); the diagnosis's default of 5 s gives 12, 6 validating, where one window
+#: that the yaw's limit cycle on the encoder's counts turns the other way leaves the right account above p = 0.05:
+#: on three HIL records of the test's drawn rig (a main dead zone, a yaw cable) 5 s windows named the cable once,
+#: 4 s windows thrice.
 DIAGNOSIS_WINDOW_S = 4.0
 
 def _demo_gains() -> dict[str, dict[str, Any]]:

@@ -171,9 +171,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     if terms and change is not None and progress:
         print("  the rig changes within the record: no missing term is searched over both parts", flush=True)
     if terms and change is None:
-        # (over a record whose rig changes a fixed function of the state that follows the change stands in for it:
-        # on the real added-mass record a pitch torque in the tail rotor's state, which the yaw loop moves after
-        # the mass went on; the report says to diagnose each part)
+        # (no term over a record whose rig changes: there a fixed function of the state that follows the change
+        # stands in for it, on the real added-mass record a pitch torque in the tail rotor's state, which the yaw
+        # loop moves otherwise after the mass went on; the report says to diagnose each part)
         # what no effect and no parameter explains: a term of the library, proposed from the residual torque
         base = polish(model, est) if model.size else model
         ratios = {o: r / noise[o] for r, o in zip(rms(win, base.y(val) if base.size else y_nom_val, val), OUTPUTS)}
