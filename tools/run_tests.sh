@@ -20,6 +20,15 @@ echo "[make test] CPU-bound suites running beside at nice 19 (pid $CPU, output i
 echo "[make test] wall-clock tests (DDS graphs, sockets):"
 "$PY" -m pytest -n 1 -m "ros or wallclock" "$@"
 RT=$?
+RERUN=""
+if [ "$RT" -eq 1 ]; then
+    # a 100 Hz graph on a shared two-core machine meets stalls of 0.1-0.3 s (the bridge's measured loop delay):
+    # the tests that failed run once more; a failure that is the code's fails again and counts
+    echo "[make test] wall-clock tests that failed, once more (the first failures are printed above):"
+    "$PY" -m pytest -n 1 -m "ros or wallclock" --last-failed "$@"
+    RT=$?
+    RERUN=" (after one rerun of its failures)"
+fi
 wait "$CPU"
 CPU_RC=$?
 echo
@@ -28,8 +37,8 @@ cat "$LOG"
 # pytest's exit code 5 (nothing collected) counts as a pass for a session that a -k or path argument emptied
 ok() { [ "$1" -eq 0 ] || [ "$1" -eq 5 ]; }
 if ok "$RT" && ok "$CPU_RC" && ! { [ "$RT" -eq 5 ] && [ "$CPU_RC" -eq 5 ]; }; then
-    echo "[make test] both sessions passed"
+    echo "[make test] both sessions passed$RERUN"
     exit 0
 fi
-echo "[make test] FAILED: wall-clock session exit $RT, CPU-bound session exit $CPU_RC"
+echo "[make test] FAILED: wall-clock session exit $RT$RERUN, CPU-bound session exit $CPU_RC"
 exit 1
