@@ -333,7 +333,7 @@ def unstable(ds: Any) -> str | None:
     return None
 
 
-def _diagnose(ds: Any, model_file: str | None, out: Path, progress: bool, window_s: float = DIAGNOSIS_WINDOW_S) -> Any:
+def _diagnose(ds: Any, model_file: str | None, out: Path, progress: bool, window_s: float) -> Any:
     from trms_identification.diagnosis import diagnose
     from trms_identification.diagnosis.report import write_report
     from trms_sim.params import load_config
