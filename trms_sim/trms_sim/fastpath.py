@@ -42,11 +42,19 @@ try:  # Numba is a pinned dependency; the NumPy path still works without it.
 
     def _jit(fn):
         return numba.njit(cache=True)(fn)
+
+    def _inline(fn):
+        # inlined into its callers at Numba's level: the same operations in the same order (bit for bit the same
+        # results) without a call per RK4 stage, which had cost a tenth of a nominal step and a third of one with
+        # terms. Not cached on its own: its callers' machine code holds it.
+        return numba.njit(inline="always")(fn)
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
 
     def _jit(fn):
         return fn
+
+    _inline = _jit
 
 
 def available() -> bool:
@@ -54,11 +62,11 @@ def available() -> bool:
     return numba is not None
 
 
-_sgn = _jit(sign_scalar)
-_eq = _jit(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=_sgn))
+_sgn = _inline(sign_scalar)
+_eq = _inline(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=_sgn))
 
 
-@_jit
+@_inline
 def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms of trms_sim.effects, from the table row e
     g1 = e[0] if x[4] < 0.0 else 1.0
     g2 = e[1] if x[5] < 0.0 else 1.0
@@ -72,7 +80,7 @@ def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms o
     return g1, g2, m_yaw
 
 
-@_jit
+@_inline
 def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torques (pitch, yaw), trms_sim.terms's order
     psi, dpsi, phi, dphi, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5]
     s, c = math.sin(psi), math.cos(psi)
@@ -86,27 +94,28 @@ def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torq
     return mp, my
 
 
-@_jit
+@_inline
 def stage(x, t, c, e, u1, u2, kind):  # pragma: no cover - compiled
     """The seven derivatives at the state tuple ``x``: the nominal equations (``kind`` 0), with the effects' terms
     of the table row ``e`` (1), and with the missing terms too (2). One function for the open-loop kernels here and
     the closed loops of :mod:`trms_control.batch_loop`."""
-    if kind == 0:
-        return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, 1.0, 1.0, 0.0, 0.0)
-    g1, g2, m_yaw = _effect_terms(x, t, e)
-    if kind == 1:
-        return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, 0.0, m_yaw)
-    mp, my = _term_torques(x, e)
-    return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, mp, m_yaw + my)
+    g1, g2, mp, my = 1.0, 1.0, 0.0, 0.0
+    if kind != 0:
+        g1, g2, my = _effect_terms(x, t, e)
+        if kind == 2:
+            mp, m_terms = _term_torques(x, e)
+            my = my + m_terms
+    # one call of the equations: inlined four times into each RK4 step, one copy each keeps compiling short
+    return _eq(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u1, u2, c, g1, g2, mp, my)
 
 
-@_jit
+@_inline
 def _axpy(x, a, d):  # pragma: no cover - compiled; x + a d for the 7-state tuples
     return (x[0] + a * d[0], x[1] + a * d[1], x[2] + a * d[2], x[3] + a * d[3], x[4] + a * d[4], x[5] + a * d[5],
             x[6] + a * d[6])
 
 
-@_jit
+@_inline
 def _rk4_sum(x, h6, k1, k2, k3, k4):  # pragma: no cover - compiled; RK4's weighted sum of the four slopes
     return (x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]), x[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
             x[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]), x[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
@@ -126,8 +135,7 @@ def store(out, b, k, x):  # pragma: no cover - compiled
     out[b, k, 6] = x[6]
 
 
-@_jit
-def rk4_step(x, t, h, c, e, u1, u2, kind):  # pragma: no cover - compiled
+def _rk4_step(x, t, h, c, e, u1, u2, kind):  # pragma: no cover - compiled
     """One RK4 step of h (s) from the state tuple ``x`` at time t under the voltages (u1, u2): the state after it.
     Written once for the open-loop kernels here and the closed loops of :mod:`trms_control.batch_loop`; the state
     is a tuple of 7 floats, which stays in registers."""
@@ -137,6 +145,12 @@ def rk4_step(x, t, h, c, e, u1, u2, kind):  # pragma: no cover - compiled
     k3 = stage(_axpy(x, hh, k2), t + hh, c, e, u1, u2, kind)
     k4 = stage(_axpy(x, h, k3), t + h, c, e, u1, u2, kind)
     return _rk4_sum(x, h / 6.0, k1, k2, k3, k4)
+
+
+#: The RK4 step as a compiled function of its own, for the closed loops of :mod:`trms_control.batch_loop` (inlined
+#: there, their long kernels would take seconds more to compile than the step saves them).
+rk4_step = _jit(_rk4_step)
+_rk4_inlined = _inline(_rk4_step)  # the same step inlined into this module's kernels
 
 
 @_jit
@@ -152,7 +166,7 @@ def _batch_kernel(X0, U, C, E, dt, t0, substeps, kind, out):  # pragma: no cover
             u1 = U[b, k, 0]
             u2 = U[b, k, 1]
             for s in range(substeps):
-                x = rk4_step(x, t0 + k * dt + s * h, h, c, e, u1, u2, kind)
+                x = _rk4_inlined(x, t0 + k * dt + s * h, h, c, e, u1, u2, kind)
             store(out, b, k + 1, x)
     return out
 
@@ -173,7 +187,7 @@ def _window_kernel(X0, U, row, start, length, C, E, dt, substeps, kind, out):  #
             u1 = U[r, k0 + k, 0]
             u2 = U[r, k0 + k, 1]
             for s in range(substeps):
-                x = rk4_step(x, k * dt + s * h, h, c, e, u1, u2, kind)
+                x = _rk4_inlined(x, k * dt + s * h, h, c, e, u1, u2, kind)
             out[b, k + 1, 0] = x[0]
             out[b, k + 1, 1] = x[2]
     return out
