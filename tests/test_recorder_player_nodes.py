@@ -125,7 +125,8 @@ def test_player_replays_every_message_unchanged_at_the_recorded_pace_and_as_fast
                 _raw_subscriber(ros, f"/replay{rate:g}/trms/controller/pitch/status", status, ControllerStatus)]
         label = f"player{rate:g}"
         graph.start(NodeSpec("trms_identification.nodes.player", label,
-                             {"bag_path": str(bag), "rate": rate, "topic_prefix": f"/replay{rate:g}", "wait_for_subscribers": 1}))
+                             {"bag_path": str(bag), "rate": rate, "topic_prefix": f"/replay{rate:g}", "wait_for_subscribers": 1,
+                              "wait_for_topics": ["/trms/state", "/trms/controller/pitch/status"]}))
         ros.spin_until(lambda a=states, b=status: len(a) == 300 and len(b) == 30, 60, f"the replay at rate {rate:g}")
         assert graph.wait(label, 30) == 0
         got_states = [raw for _, raw in states]
@@ -154,3 +155,12 @@ def test_read_back_of_a_player_bag_through_the_recorder_equals_the_source(ros, g
     b = read_topics(out, ["/trms/state"])["/trms/state"]
     for k in ("t", "pitch", "yaw", "u_main", "flags"):
         assert np.array_equal(a[k], b[k]), k
+
+
+def test_a_topic_to_wait_for_that_the_bag_does_not_replay_is_refused_with_the_topics_it_does(ros, graph, tmp_path):
+    bag = _bag_to_replay(tmp_path / "to_replay", n=20)
+    graph.start(NodeSpec("trms_identification.nodes.player", "player",
+                         {"bag_path": str(bag), "wait_for_subscribers": 1, "wait_for_topics": ["/trms/stat"]}))
+    assert graph.wait("player", 30) == 1
+    log = graph.log_text("player")
+    assert "parameter wait_for_topics: /trms/stat not among the replayed topics (/trms/state" in log, log

@@ -764,6 +764,12 @@ trms_player:
       range:
       - 0
       - 1000
+    wait_for_topics:
+      type: string_array
+      default:
+      - ''
+      read_only: true
+      description: 'Replayed topics (as recorded) that must each have wait_for_subscribers subscribers before replay starts (empty: the first)'
   publishers:
   - topic: /trms/state
     type: trms_interfaces/msg/PlantState

@@ -5,8 +5,10 @@ deserialisation), in bag-time order, at ``rate`` times the recorded speed (1.0: 
 0: as fast as possible, in bursts of ``burst`` messages with a short pause so that reliable
 subscribers keep up). ``topic_prefix`` remaps every topic (``/replay`` turns ``/trms/state`` into
 ``/replay/trms/state``) so a recorded run can be compared live with a running simulator;
-``topics`` selects some of them. ``wait_for_subscribers`` holds the start until the first topic
-has that many subscribers. The node exits when the bag is done (unless ``loop``).
+``topics`` selects some of them. ``wait_for_subscribers`` holds the start until the first topic (or each of
+``wait_for_topics``) has that many subscribers: DDS matches each topic on its own, so a listener of two topics
+wants both named, or it can miss the first messages of the one matched later. The node exits when the bag is
+done (unless ``loop``).
 """
 
 from __future__ import annotations
@@ -41,12 +43,18 @@ class Player(Node):
         self.burst = declare(self, "burst", 100, "Messages per burst when rate is 0", int_range=(1, 100000))
         self.wait_for = declare(self, "wait_for_subscribers", 0, "Subscribers the first topic must have before replay starts",
                                 int_range=(0, 1000))
+        wait_topics = declare(self, "wait_for_topics", [""], "Replayed topics (as recorded) that must each have "
+                              "wait_for_subscribers subscribers before replay starts (empty: the first)", read_only=True)
         self.messages = self._load(Path(bag), [t for t in topics if t])
         qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs = {}
         for topic, msgtype in self.types.items():
             self.pubs[topic] = self.create_publisher(_ros_type(msgtype), prefix.rstrip("/") + topic if prefix else topic, qos)
-        self.first_topic = next(iter(self.pubs))
+        self.wait_topics = [t for t in wait_topics if t] or [next(iter(self.pubs))]
+        unknown = [t for t in self.wait_topics if t not in self.pubs]
+        if unknown:
+            raise BagError(f"parameter wait_for_topics: {', '.join(unknown)} not among the replayed topics "
+                           f"({', '.join(self.pubs)})")
         self.index = 0
         self.published = 0
         self.t0_wall: float | None = None
@@ -83,7 +91,7 @@ class Player(Node):
         if self.finished.done():
             return
         if self.t0_wall is None:
-            if self.pubs[self.first_topic].get_subscription_count() < self.wait_for:
+            if any(self.pubs[t].get_subscription_count() < self.wait_for for t in self.wait_topics):
                 return
             self.t0_wall = time.monotonic()
         ts0 = self.messages[0][0]
