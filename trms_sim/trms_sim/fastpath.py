@@ -45,8 +45,8 @@ try:  # Numba is a pinned dependency; the NumPy path still works without it.
 
     def _inline(fn):
         # inlined into its callers at Numba's level: the same operations in the same order (bit for bit the same
-        # results) without a call per RK4 stage, which had cost a tenth of a nominal step and a third of one with
-        # terms. Not cached on its own: its callers' machine code holds it.
+        # results) without a function call per RK4 stage (docs/performance.md has the cost it saves). Not cached on
+        # its own: its callers' machine code holds it.
         return numba.njit(inline="always")(fn)
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
