@@ -12,7 +12,15 @@ carried back from the workers); at the end of the session each suite's confusion
 
 from __future__ import annotations
 
+import os
 from collections import defaultdict
+
+# One BLAS thread per process: the workers (and the nodes the graph tests start) are already one per core, and
+# the diagnosis's many small least-squares problems gain nothing from a second OpenBLAS thread, which only
+# spins: on this two-core machine a diagnosis spent twice its CPU time and, beside a busy core, ran 2.6 times
+# slower (docs/performance.md). Set before any test module imports numpy; a value set outside is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 def pytest_collection_modifyitems(items) -> None:
