@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from trms_sim import equations as _equations
+from trms_sim import fastpath as _fastpath
 from trms_sim.fastpath import EFFECT_COLUMNS, stage_code
 from trms_sim.fastpath import rk4_step as _rk4_step
 from trms_sim.fastpath import store as _store
@@ -300,3 +302,7 @@ def closed_loop_nonlinear(params_row: np.ndarray, x0: np.ndarray, pitch: LawTabl
                np.ascontiguousarray(r_pitch, float), np.ascontiguousarray(r_yaw, float), np.ascontiguousarray(ff_pitch, float),
                lp, ly, pitch.derivative_on_measurement, yaw.derivative_on_measurement, np.asarray(dead_zone_v, float), states, volts)
     return states, volts
+
+
+# the nonlinear loop compiles in trms_sim's RK4 step and equations: its cache goes when either file changes
+_fastpath.cache_depends_on([_fastpath.__file__, _equations.__file__], _nonlinear)

@@ -11,14 +11,18 @@ its machine code beside this file and a new process loads it instead of compilin
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 
 from .equations import bind, equations, sign_scalar
 
 __all__ = ["available", "batch_nominal", "batch_effects", "batch_windows", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN",
-           "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "play_series"]
+           "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "play_series",
+           "cache_depends_on"]
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
 #: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
@@ -276,3 +280,35 @@ def _play(v, half):  # pragma: no cover - compiled
 def play_series(v: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Play (backlash) over each row of v (B, N): y_0 = v_0, y_k = clip(y_(k-1), v_k - half, v_k + half)."""
     return _play(v, half)
+
+
+def cache_depends_on(sources: Iterable[str | Path], *kernels) -> bool:
+    """Forget the cached machine code of ``kernels`` when a file in ``sources`` changed since it was written.
+
+    Numba invalidates a cached function when its own file changes, not when a function it compiles in from
+    another file does (a limitation its documentation states): an edit of :mod:`trms_sim.equations` would
+    otherwise leave the kernels here, and the closed loops of :mod:`trms_control.batch_loop`, running the old
+    equations. A digest of ``sources`` is kept beside the cache (``<module>.depends.sha256``); where it differs,
+    each kernel's cache index is emptied, so the next call compiles and caches again. True when it flushed.
+    Call it at import, after the kernels are defined and before they are first called.
+    """
+    caches = [k._cache for k in kernels if getattr(getattr(k, "_cache", None), "_cache_path", None)]
+    if not caches:  # no Numba, or caching off
+        return False
+    digest = hashlib.sha256()
+    for src in sources:
+        digest.update(Path(src).read_bytes())
+    module = kernels[0].py_func.__module__.rsplit(".", 1)[-1]
+    stamp = Path(caches[0]._cache_path) / f"{module}.depends.sha256"
+    try:
+        if stamp.exists() and stamp.read_text() == digest.hexdigest():
+            return False
+        for cache in caches:
+            cache.flush()
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a cache directory we cannot write: Numba then compiles without caching anyway
+        return False
+    return True
+
+
+cache_depends_on([Path(__file__).with_name("equations.py")], store, rk4_step, _batch_kernel, _window_kernel, _play)
