@@ -175,7 +175,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         # stands in for it, on the real added-mass record a pitch torque in the tail rotor's state, which the yaw
         # loop moves otherwise after the mass went on; the report says to diagnose each part)
         # what no effect and no parameter explains: a term of the library, proposed from the residual torque
-        base = polish(model, est) if model.size else model
+        # the first path's model was polished above already (the same fit again gives the same values)
+        base = (polished if path == 1 else polish(model, est)) if model.size else model
         ratios = {o: r / noise[o] for r, o in zip(rms(win, base.y(val) if base.size else y_nom_val, val), OUTPUTS)}
         if progress:
             print("  left against the noise before the terms: " + ", ".join(f"{o} {v:.3g}" for o, v in ratios.items()), flush=True)

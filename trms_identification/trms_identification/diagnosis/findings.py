@@ -140,12 +140,13 @@ def group_findings(model: SelectedModel, cov: np.ndarray, val: np.ndarray, y_ext
                     if abs(x[i]) > 0.99 * PARAMETER_BOUND_LOG:
                         edge.append(n)
         better = max(gain, key=gain.get)
-        change = ", ".join(f"{n} {v['value']:.4g} (nominal {v['nominal']:.4g}, 95 % "
-                           + (f"{v['ci95'][0]:.4g}..{v['ci95'][1]:.4g})" if v["ci95"] else "not bounded by the data)")
-                           for n, v in pars.items())
         what = " and ".join(g.name.replace("_", " ") for g in cluster)
-        text = f"{what}: {change} raises the validation fit of {better} by {gain[better]:.1f} points; lower error in " \
-               f"{better_in} of {val.size} validation windows (p = {p_val:.1g})"
+        # the values, their nominal ones and intervals are the finding's parameters (the report's column beside)
+        unbounded = [n for n, v in pars.items() if not v["ci95"]]
+        text = f"{what} at the fitted values raise{'' if len(cluster) > 1 else 's'} the validation fit of {better} by " \
+               f"{gain[better]:.1f} points; lower error in {better_in} of {val.size} validation windows (p = {p_val:.1g})"
+        if unbounded:
+            text += f"; {', '.join(unbounded)} not bounded by the data (no 95 % interval)"
         if edge:
             text += (f"; {', '.join(edge)} ended at the search's bound (x/÷ {math.exp(PARAMETER_BOUND_LOG):g} of the nominal value): "
                      "the kind of change is indicated, the value is not a physical estimate")
