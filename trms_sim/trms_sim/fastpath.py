@@ -22,7 +22,7 @@ from .equations import bind, equations, sign_scalar
 
 __all__ = ["available", "batch_nominal", "batch_effects", "batch_windows", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN",
            "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "play_series",
-           "cache_depends_on"]
+           "cache_depends_on", "lfilter_rows"]
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
 #: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
@@ -282,6 +282,47 @@ def play_series(v: np.ndarray, half: np.ndarray) -> np.ndarray:
     return _play(v, half)
 
 
+@_jit
+def _lfilter_rows(b, a, x, g, out):  # pragma: no cover - compiled
+    # out[p] = g[p] x[p, 0] + lfilter(b[p], a[p], x[p] - x[p, 0]): scipy.signal.lfilter's direct form II transposed
+    # (its DOUBLE_filt, orders 1 and 2, a[0] == 1), the same operations in the same order as that NumPy expression
+    for p in range(x.shape[0]):
+        x0 = x[p, 0]
+        ss = g[p] * x0
+        z0 = 0.0
+        z1 = 0.0
+        if b.shape[1] == 2:
+            b0, b1, a1 = b[p, 0], b[p, 1], a[p, 1]
+            for n in range(x.shape[1]):
+                xn = x[p, n] - x0
+                yn = z0 + b0 * xn
+                z0 = xn * b1 - yn * a1
+                out[p, n] = ss + yn
+        else:
+            b0, b1, b2, a1, a2 = b[p, 0], b[p, 1], b[p, 2], a[p, 1], a[p, 2]
+            for n in range(x.shape[1]):
+                xn = x[p, n] - x0
+                yn = z0 + b0 * xn
+                z0 = z1 + xn * b1 - yn * a1
+                z1 = xn * b2 - yn * a2
+                out[p, n] = ss + yn
+
+
+def lfilter_rows(b: np.ndarray, a: np.ndarray, x: np.ndarray, gain: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``gain[p] * x[p, 0] + scipy.signal.lfilter(b[p], a[p], x[p] - x[p, 0])`` for every row p of x (P, N) at once:
+    a linear filter started in its steady state (``gain``, its DC gain, the rotors' case), each row with its own
+    coefficients b, a (P, 2) or (P, 3) (first or second order, a[:, 0] == 1), bit for bit the same values as that
+    NumPy and SciPy expression, in one compiled call instead of one per row. ``out`` (P, N), possibly a strided
+    view, receives the result."""
+    b = np.ascontiguousarray(b, dtype=float)
+    a = np.ascontiguousarray(a, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if b.shape != a.shape or b.ndim != 2 or b.shape[1] not in (2, 3) or b.shape[0] != x.shape[0] or not np.all(a[:, 0] == 1.0):
+        raise ValueError(f"lfilter_rows: coefficients {b.shape} and {a.shape} for {x.shape} rows: (P, 2) or (P, 3) with a[:, 0] == 1")
+    out = np.empty(x.shape) if out is None else out
+    _lfilter_rows(b, a, x, np.ascontiguousarray(gain, dtype=float), out)
+    return out
+
 def cache_depends_on(sources: Iterable[str | Path], *kernels) -> bool:
     """Forget the cached machine code of ``kernels`` when a file in ``sources`` changed since it was written.
 
@@ -311,4 +352,5 @@ def cache_depends_on(sources: Iterable[str | Path], *kernels) -> bool:
     return True
 
 
-cache_depends_on([Path(__file__).with_name("equations.py")], store, rk4_step, _batch_kernel, _window_kernel, _play)
+cache_depends_on([Path(__file__).with_name("equations.py")], store, rk4_step, _batch_kernel, _window_kernel, _play,
+                 _lfilter_rows)

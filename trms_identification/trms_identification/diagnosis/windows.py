@@ -77,28 +77,36 @@ class Windows:
 
     def _rotor_states_at(self, values: tuple[float, ...], u_eff: np.ndarray) -> np.ndarray:
         """:meth:`rotor_states` with the rotor parameters ``values`` (ROTOR_KEYS order) instead of the window's."""
-        own = self.params
-        self.params = own.replace(**dict(zip(ROTOR_KEYS, values)))
-        try:
-            return self.rotor_states(u_eff)
-        finally:
-            self.params = own
+        return self._rotor_rows([values] * u_eff.shape[0], u_eff)
 
     def rotor_states(self, u_eff: np.ndarray) -> np.ndarray:
         """(P, N, 3) exact rotor/cross-filter states for inputs (P, N, 2) held per sample, from the steady state of u[0]."""
-        p, dt = self.params, self.ds.dt
+        own = self.params.as_dict()
+        return self._rotor_rows([tuple(own[k] for k in ROTOR_KEYS)] * u_eff.shape[0], u_eff)
+
+    def _rotor_rows(self, rows: list[tuple[float, ...]], u_eff: np.ndarray) -> np.ndarray:
+        """(P, N, 3) rotor/cross-filter states of inputs (P, N, 2), member p with the rotor parameters ``rows[p]``
+        (ROTOR_KEYS order): each filter the ZOH discretisation of its transfer function, all members filtered in
+        one compiled call (:func:`trms_sim.fastpath.lfilter_rows`, the same values as ``scipy.signal.lfilter``)."""
+        dt = self.ds.dt
         out = np.empty((*u_eff.shape[:2], 3))
-        for col, (k, T1, T0) in enumerate(((p.k1, p.T11, p.T10), (p.k2, p.T21, p.T20))):
-            a, b = k / T1, T0 / T1
-            num, den = zoh((a,), (1.0, b), dt)
-            v = u_eff[:, :, col]
-            ss = (a / b) * v[:, :1]
-            out[:, :, col] = ss + signal.lfilter(np.squeeze(num), den, v - v[:, :1], axis=1)
-        # x_cross follows tau_main through 1 / (Tp s + 1): exact for tau_main of the ZOH-driven rotor
-        a, b = p.k1 / p.T11, p.T10 / p.T11
-        num, den = zoh((a / p.Tp,), tuple(np.polymul([1.0, b], [1.0, 1.0 / p.Tp])), dt)
-        v = u_eff[:, :, 0]
-        out[:, :, 2] = (a / b) * v[:, :1] + signal.lfilter(np.squeeze(num), den, v - v[:, :1], axis=1)
+        # column -> per member: the steady-state gain a / b, the ZOH numerator and denominator, the input column
+        gains, nums, dens = ([[], [], []] for _ in range(3))
+        for k1, T11, T10, k2, T21, T20, Tp in rows:
+            for col, (k, T1, T0) in enumerate(((k1, T11, T10), (k2, T21, T20))):
+                a, b = k / T1, T0 / T1
+                num, den = zoh((a,), (1.0, b), dt)
+                gains[col].append(a / b)
+                nums[col].append(np.squeeze(num))
+                dens[col].append(den)
+            # x_cross follows tau_main through 1 / (Tp s + 1): exact for tau_main of the ZOH-driven rotor
+            a, b = k1 / T11, T10 / T11
+            num, den = zoh((a / Tp,), tuple(np.polymul([1.0, b], [1.0, 1.0 / Tp])), dt)
+            gains[2].append(a / b)
+            nums[2].append(np.squeeze(num))
+            dens[2].append(den)
+        for col, src in enumerate((0, 1, 0)):  # each from the steady state of the first voltage
+            fastpath.lfilter_rows(np.array(nums[col]), np.array(dens[col]), u_eff[:, :, src], np.array(gains[col]), out=out[:, :, col])
         return out
 
     def simulate(self, effects: list[Effect], p_count: int, windows: np.ndarray,
@@ -125,7 +133,7 @@ class Windows:
             else:
                 rotor = np.stack([self._rotor_of(r) for r in rows])
         elif rotor_keys:  # one rotor model per parameter value
-            rotor = np.stack([self._rotor_states_at(r, u_eff[i:i + 1])[0] for i, r in enumerate(rows)])
+            rotor = self._rotor_rows(rows, u_eff)
         else:
             rotor = self.rotor_states(u_eff)  # (P, N, 3)
         offsets = np.zeros((p_count, 2))

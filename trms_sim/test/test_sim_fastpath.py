@@ -1,4 +1,5 @@
-"""The compiled kernels' cache follows the files they compile in (trms_sim.fastpath.cache_depends_on).
+"""The compiled kernels of trms_sim.fastpath: their cache follows the files they compile in, and the rotors' filter
+over a batch gives SciPy's values.
 
 Numba invalidates a cached function when its own file changes only. A kernel that compiles in a function of
 another file is cached, that file is edited, and a new process calls the kernel again: without
@@ -47,3 +48,29 @@ def test_an_edit_of_a_compiled_in_file_reaches_the_cached_kernel(tmp_path):
     assert guarded == "30.0"  # recompiled with the edited function
     assert plain == "20.0"  # Numba alone keeps the stale machine code: the case cache_depends_on is for
     assert _run(tmp_path)[0] == "30.0"  # and the new machine code is cached again under the new digest
+
+
+def test_lfilter_rows_is_scipys_filter_started_in_its_steady_state_bit_for_bit():
+    """The rotors' exact states in the diagnosis come from one compiled call over every member of a batch; each row
+    must be what ``scipy.signal.lfilter`` gives it alone, to the last bit (the diagnosis's findings depend on it)."""
+    import numpy as np
+    import pytest
+    from scipy import signal
+
+    from trms_sim.fastpath import lfilter_rows
+
+    rng = np.random.default_rng(7)
+    u = rng.normal(size=(5, 3000, 2)).cumsum(axis=1)
+    for order in (1, 2):
+        b = rng.uniform(-1.0, 1.0, (5, order + 1))
+        b[:, 0] = 0.0 if order == 1 else b[:, 0]  # a ZOH numerator of a first-order lag has no direct term
+        a = np.c_[np.ones(5), rng.uniform(-0.45, 0.45, (5, order))]
+        gain = rng.uniform(0.5, 2.0, 5)
+        out = np.full((5, 3000, 3), np.nan)
+        lfilter_rows(b, a, u[:, :, 1], gain, out=out[:, :, order])  # a strided input and a strided output
+        for p in range(5):
+            x = u[p, :, 1]
+            assert np.array_equal(out[p, :, order], gain[p] * x[:1] + signal.lfilter(b[p], a[p], x - x[:1]))
+        assert np.isnan(out[:, :, 0]).all()  # nothing written beside the view
+    with pytest.raises(ValueError, match="a\\[:, 0\\] == 1"):
+        lfilter_rows(np.ones((5, 2)), np.full((5, 2), 2.0), u[:, :, 0], np.ones(5))
