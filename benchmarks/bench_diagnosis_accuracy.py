@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections import Counter
@@ -24,6 +25,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "trms_identification" / "test"))
+# one BLAS thread per process: the cases run in one process per core (--jobs), where a second OpenBLAS thread
+# only spins (docs/performance.md); set before the workers import numpy, a value set outside is kept
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 def run_case(seed: int, kind: str | None = None) -> dict:
