@@ -54,3 +54,15 @@ def test_the_model_library_has_no_import_circle():
     except CycleError as exc:
         raise AssertionError(f"import circle in trms_sim: {exc.args[1]}") from None
     assert order.index("equations") < order.index("fastpath") < order.index("effects") < order.index("model")
+
+
+def test_the_nodes_do_not_load_numba_until_a_batch_runs():
+    """A node process (the simulator, the bridge, a controller) runs no compiled batch: Numba, a fifth of a second of
+    import, is loaded only where a batch or a backlash's play series needs it."""
+    nodes = ["trms_sim.nodes.simulator", "trms_sim.nodes.bridge", "trms_control.nodes.controller", "trms_bringup.cli"]
+    code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in nodes)
+    code += "assert 'numba' not in sys.modules, 'numba loaded'\n"
+    code += "import numpy as np\nfrom trms_sim.effects import Backlash\n"
+    code += "Backlash('main', 0.2).input_series(np.zeros((1, 5, 2)), np.arange(5) * 0.01)\nassert 'numba' in sys.modules\n"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr

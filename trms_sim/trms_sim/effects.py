@@ -29,7 +29,6 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .errors import ParameterFileError
-from .fastpath import play_series
 
 __all__ = ["Effect", "ParameterSpec", "EFFECTS", "register_effect", "validate_effects", "build_effects", "effects_spec", "DeadZone",
            "ThrustAsymmetry", "Backlash", "InputDelay", "YawCable", "YawStopper", "ThrustDrift", "SensorOffset", "CrossCoupling"]
@@ -275,6 +274,8 @@ class Backlash(Effect):
     def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
         half = 0.5 * np.reshape(self.width_v, -1)
         out = np.array(np.broadcast_to(u, (max(half.size, u.shape[0]), *u.shape[1:])), dtype=float)
+        from .fastpath import play_series  # (Numba imported where it is used: see integrate.simulate_batch)
+
         out[..., self.i] = play_series(np.ascontiguousarray(out[..., self.i]), np.broadcast_to(half, out.shape[0]).copy())
         return out
 

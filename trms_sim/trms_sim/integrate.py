@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from . import fastpath
 from .effects import Effect
 from .errors import SimulationInputError
 from .model import N_STATES, PITCH, YAW, clip_voltage, coefficients, cross_gain, make_derivative
@@ -254,6 +253,9 @@ def simulate_batch(
         applied = e.input_series(np.broadcast_to(applied, (b, n, 2)), t0 + dt * np.arange(n))
     if in_fx:
         applied = np.ascontiguousarray(np.broadcast_to(applied, (b, n, 2)))
+    from . import fastpath  # here, not at import: Numba takes a fifth of a second to import, and a node process
+    # that never runs a batch (the simulator node, the bridge) need not pay it
+
     table = fastpath.effect_table(effects, b) if effects else None
     use_numba = backend == "numba" or (backend == "auto" and (not effects or table is not None) and fastpath.available())
     if use_numba:
