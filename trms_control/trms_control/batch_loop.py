@@ -39,11 +39,16 @@ try:
 
     def _jit(fn):  # module-level functions: Numba caches their machine code beside this file
         return numba.njit(cache=True)(fn)
+
+    def _inline(fn):  # inlined into its compiled callers (the same operations, no call per sample); cached with them
+        return numba.njit(inline="always")(fn)
 except ImportError:  # pragma: no cover - numba is a pinned dependency
     numba = None
 
     def _jit(fn):
         return fn
+
+    _inline = _jit
 
 AW_CODES = {AntiWindup.NONE: 0, AntiWindup.BACK_CALCULATION: 1, AntiWindup.CONDITIONAL_INTEGRATION: 2}
 
@@ -134,7 +139,7 @@ def _table(configs: Sequence[ControllerConfig], ctrls: Sequence[PIDController]) 
 
 # --- the kernels (compiled by Numba when available) ---------------------------------------------------
 
-@_jit
+@_inline
 def _cascade(sec, gain, st, x):  # pragma: no cover - compiled
     """One sample through a cascade of second-order sections in transposed direct form II (state st (S, 2))."""
     u = gain * x
@@ -144,6 +149,34 @@ def _cascade(sec, gain, st, x):  # pragma: no cover - compiled
         st[j, 1] = sec[j, 2] * u - sec[j, 4] * y
         u = y
     return u
+
+
+def _law_one(b, e, d_in, ff, sc, ipre, der, gains, integ, sp, sd, mem):  # pragma: no cover - compiled
+    """_law for candidate b with its states in row 0 of sp, sd, mem (one candidate's memory at a time)."""
+    kp, ki, kd, tt, umin, umax, aw = sc[b, 0], sc[b, 1], sc[b, 2], sc[b, 3], sc[b, 4], sc[b, 5], sc[b, 6]
+    p = kp * e
+    d = kd * _cascade(der[b], gains[b, 1], sd[0], d_in)
+    v = ki * _cascade(ipre[b], gains[b, 0], sp[0], e)
+    hold = aw == 2 and mem[0, 5] > 0.0 and mem[0, 2] != mem[0, 3] and (mem[0, 3] - mem[0, 2]) * v > 0.0
+    if aw == 1:
+        v += mem[0, 1] / tt
+    if hold:
+        i = mem[0, 4]
+    else:
+        i = integ[b, 0] * v + mem[0, 0]
+        mem[0, 0] = integ[b, 1] * v - integ[b, 2] * i
+    uu = p + i + d + ff
+    u = min(max(uu, umin), umax)
+    mem[0, 1] = u - uu
+    mem[0, 2] = u
+    mem[0, 3] = uu
+    mem[0, 4] = i
+    mem[0, 5] = 1.0
+    return u
+
+
+_law_one_inlined = _inline(_law_one)  # in the linear loop, where it is most of each sample's work
+_law_one = _jit(_law_one)
 
 
 @_jit
@@ -170,7 +203,7 @@ def _linear(A, Bv, Cv, r, sc, ipre, der, gains, integ, dom, y_out, u_out):  # pr
                 continue
             e = r[k] - yk
             d_in = -yk if dom else e
-            uk = _law_one(b, e, d_in, 0.0, sc, ipre, der, gains, integ, sp, sd, mem)
+            uk = _law_one_inlined(b, e, d_in, 0.0, sc, ipre, der, gains, integ, sp, sd, mem)
             y_out[b, k] = yk
             u_out[b, k] = uk
             for j in range(nx):
@@ -181,31 +214,6 @@ def _linear(A, Bv, Cv, r, sc, ipre, der, gains, integ, dom, y_out, u_out):  # pr
             for j in range(nx):
                 x[j] = xn[j]
     return y_out
-
-
-@_jit
-def _law_one(b, e, d_in, ff, sc, ipre, der, gains, integ, sp, sd, mem):  # pragma: no cover - compiled
-    """_law for candidate b with its states in row 0 of sp, sd, mem (one candidate's memory at a time)."""
-    kp, ki, kd, tt, umin, umax, aw = sc[b, 0], sc[b, 1], sc[b, 2], sc[b, 3], sc[b, 4], sc[b, 5], sc[b, 6]
-    p = kp * e
-    d = kd * _cascade(der[b], gains[b, 1], sd[0], d_in)
-    v = ki * _cascade(ipre[b], gains[b, 0], sp[0], e)
-    hold = aw == 2 and mem[0, 5] > 0.0 and mem[0, 2] != mem[0, 3] and (mem[0, 3] - mem[0, 2]) * v > 0.0
-    if aw == 1:
-        v += mem[0, 1] / tt
-    if hold:
-        i = mem[0, 4]
-    else:
-        i = integ[b, 0] * v + mem[0, 0]
-        mem[0, 0] = integ[b, 1] * v - integ[b, 2] * i
-    uu = p + i + d + ff
-    u = min(max(uu, umin), umax)
-    mem[0, 1] = u - uu
-    mem[0, 2] = u
-    mem[0, 3] = uu
-    mem[0, 4] = i
-    mem[0, 5] = 1.0
-    return u
 
 
 @_jit
