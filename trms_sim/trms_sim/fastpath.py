@@ -323,6 +323,7 @@ def lfilter_rows(b: np.ndarray, a: np.ndarray, x: np.ndarray, gain: np.ndarray, 
     _lfilter_rows(b, a, x, np.ascontiguousarray(gain, dtype=float), out)
     return out
 
+
 def cache_depends_on(sources: Iterable[str | Path], *kernels) -> bool:
     """Forget the cached machine code of ``kernels`` when a file in ``sources`` changed since it was written.
 
