@@ -72,12 +72,8 @@ class Windows:
         if values not in self._rotor_cache:
             if len(self._rotor_cache) > 64:
                 self._rotor_cache.clear()
-            self._rotor_cache[values] = self._rotor_states_at(values, self.u[None])[0]
+            self._rotor_cache[values] = self._rotor_rows([values], self.u[None])[0]
         return self._rotor_cache[values]
-
-    def _rotor_states_at(self, values: tuple[float, ...], u_eff: np.ndarray) -> np.ndarray:
-        """:meth:`rotor_states` with the rotor parameters ``values`` (ROTOR_KEYS order) instead of the window's."""
-        return self._rotor_rows([values] * u_eff.shape[0], u_eff)
 
     def rotor_states(self, u_eff: np.ndarray) -> np.ndarray:
         """(P, N, 3) exact rotor/cross-filter states for inputs (P, N, 2) held per sample, from the steady state of u[0]."""
