@@ -10,8 +10,10 @@ import truth_plant
 
 from trms_identification.datasets import from_columns
 from trms_identification.diagnosis import diagnose
+from trms_identification.diagnosis.candidates import parameter_groups
 from trms_identification.diagnosis.fitting import fit_grid
-from trms_identification.diagnosis.terms import TermCandidate, propose
+from trms_identification.diagnosis.model import SelectedModel, with_candidate
+from trms_identification.diagnosis.terms import TermCandidate, propose, thrust_for_terms
 from trms_identification.diagnosis.windows import Windows
 from trms_sim import simulate
 from trms_sim.params import default_params
@@ -48,6 +50,24 @@ def test_a_term_whose_every_value_makes_the_model_diverge_is_no_candidate():
     sane = TermCandidate(TermTorques, "yaw", {"coefficient": np.array([-0.002, 0.0, 0.002])}, {}, "dphi*abs(dphi)", 0.0, 1.0)
     p, cost = fit_grid(win, sane, [], est)
     assert np.isfinite(cost) and abs(p["coefficient"]) < 0.002  # the record has no such term: the fit stays near 0
+
+
+def test_a_term_in_a_rotors_own_state_gives_way_to_that_rotors_thrust():
+    """A yaw torque in tau2 is the linear half of the tail rotor's thrust curve: on a record of the truth plant whose
+    tail rotor is 15 % weaker, a term fitted for it gives way to the tail thrust group (a2 and b2 within 5 %)."""
+    data, _ = truth_plant.record(truth_plant.Rig(factors={"a2": 0.85, "b2": 0.85}),
+                                 truth_plant.Experiment("open_loop", 120.0, 0.002, 7))
+    params = default_params()
+    win = Windows(data, params, 5.0, False, False)
+    est, val = np.arange(0, win.starts.size, 2), np.arange(1, win.starts.size, 2)
+    term = TermCandidate(TermTorques, "yaw", {"coefficient": np.linspace(-0.03, 0.03, 13)}, {}, "tau2", -0.01, 1.0)
+    with_term, _fit = with_candidate(SelectedModel(win), term, est)
+    assert with_term.effects[0].params["coefficient"] < -0.005  # the term takes the weaker thrust in
+    tested: list = []
+    out = thrust_for_terms(with_term, parameter_groups(data, params), est, val, 0.05, tested, False)
+    assert [g.name for g in out.groups] == ["tail_thrust"] and not out.effects, tested
+    fitted = out.params()
+    assert fitted.a2 == pytest.approx(0.85 * params.a2, rel=0.05) and fitted.b2 == pytest.approx(0.85 * params.b2, rel=0.05)
 
 
 #: Truth-plant cases of the missing-term kinds that CI runs (the truth drawn inside the test from kind and seed; the

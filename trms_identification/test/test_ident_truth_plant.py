@@ -44,12 +44,13 @@ def test_a_rig_changed_during_the_record_changes_there():
 
 
 #: Seeds of the benchmark's cases that CI runs (benchmarks/bench_diagnosis_accuracy.py draws the same cases), and the
-#: ones the diagnosis gets wrong today, with why.
-SUBSET = (2, 3, 4, 6, 11)  # 4: a heavier beam from 72 s on, which a thrust drift imitates
+#: ones the diagnosis gets wrong today, with why. 0: a yaw friction that a yaw stop takes in until a term replaces the
+#: stop; 4: a heavier beam from 72 s on, which a thrust drift imitates.
+SUBSET = (0, 2, 3, 4, 6, 11)
 KNOWN_MISSES: dict[int, str] = {
     2: "a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable: the "
-       "drift is named as a pitch term in tau1 (-0.0029 N m), a thrust loss in the term's form; the cable's cubic "
-       "part comes out right as a phi^3 term",
+       "drift is missed (a pitch term in tau1 fitted for it gives way to the main thrust group, which the rest then "
+       "explains as well); the cable's cubic part comes out right as a phi^3 term",
 }
 
 

@@ -16,8 +16,8 @@ from trms_sim.params import ModelParams, default_params
 from .candidates import ParameterGroup, candidates, excited_rotors, parameter_groups
 from .change import change_instead_of_drift, change_text
 from .findings import Finding, effect_findings, group_findings, note_admission
-from .model import SelectedModel
-from .selection import eliminate, final_refit, left, polish, search
+from .model import SelectedModel, axis
+from .selection import eliminate, final_refit, left, polish, readmit, search
 from .statistics import change_point, noise_level, paired_test
 from .terms import discover, imitated, replace_torque_effects
 from .windows import OUTPUTS, Windows, fits, rms
@@ -181,11 +181,23 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         if progress:
             print("  left against the noise before the terms: " + ", ".join(f"{o} {v:.3g}" for o, v in ratios.items()), flush=True)
         if max(ratios.values()) > noise_factor:  # only where the verdict would otherwise be partly_explained
+            groups = [c for c in every_candidate if isinstance(c, ParameterGroup)]
             extended, tested_terms = discover(base, win, est, val, noise, alpha=alpha, min_gain=min_gain, stop_factor=stop_factor,
-                                              progress=progress)
+                                              groups=groups, progress=progress)
             tested += [{**t, "path": path} for t in tested_terms]
             if extended.size > base.size or len(extended.groups) < len(base.groups):
-                # a term added, or one in a group's place: what the rest explains as well goes
+                # a term added, or one in a group's place: on the axes whose account changed, a group an effect had
+                # taken in may be needed now (the other axis's groups were judged beside the same account of it); what
+                # the rest explains as well goes
+                changed = {axis(i) for i in extended.items if i not in base.items}
+                changed |= {axis(i) for i in base.items if i not in extended.items}
+                again = [g for g in groups if axis(g) in changed or "both" in changed]
+                if parameters and again and len(extended.groups) < max_groups:
+                    tested_again: list[dict[str, Any]] = []
+                    extended = readmit(extended, again, est, val, noise, params, alpha=alpha, min_gain=min_gain,
+                                       max_groups=max_groups, stop_factor=stop_factor, tested=tested_again,
+                                       progress=progress)
+                    tested += [{**t, "path": path} for t in tested_again]
                 model = eliminate(extended, est, val, alpha, min_gain, noise)
             elif extended is not base:
                 model = extended

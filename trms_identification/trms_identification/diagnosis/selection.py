@@ -23,7 +23,8 @@ from .model import Selected, SelectedModel, axis, with_candidate, with_joint_eff
 from .statistics import clustered_covariance, paired_test, wald_p
 from .windows import OUTPUTS, Windows, gain, rms
 
-__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE"]
+__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "group_trial",
+           "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE"]
 
 #: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
 #: cost is at most this many times the model's: redundant groups still in it cost a little.
@@ -84,12 +85,8 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             if isinstance(cand, ParameterGroup):
                 if len(model.groups) >= max_groups:
                     continue
-                trial_model, fit = with_candidate(model, cand, est)
-                own = fit.x[len(model.free):]
+                trial_model, beyond, p = group_trial(model, cand, est, params, alpha)
                 yv = trial_model.y(val)
-                cov = covariance(fit, est.size)[len(model.free):, len(model.free):]
-                beyond = bool(np.max(np.abs(own)) > PARAMETER_DETECTION_LOG and wald_p(own, cov) < alpha)
-                p = {n: float(params.as_dict()[n] * math.exp(v)) for names, v in zip(cand.free, own) for n in names}
             else:
                 if len(model.effects) >= max_effects:
                     continue
@@ -164,6 +161,57 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
         model = swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
                      est, val, alpha, min_gain, floor=win.noise_cost(val, noise))
     return model, tested, first
+
+
+def group_trial(model: SelectedModel, cand: ParameterGroup, est: np.ndarray, params: ModelParams, alpha: float
+                ) -> tuple[SelectedModel, bool, dict[str, float]]:
+    """The model with one more group fitted on ``est``, whether its factors are beyond the detection limit (and
+    their Wald test passes), and its parameters' fitted values."""
+    trial, fit = with_candidate(model, cand, est)
+    own = fit.x[len(model.free):]
+    cov = covariance(fit, est.size)[len(model.free):, len(model.free):]
+    beyond = bool(np.max(np.abs(own)) > PARAMETER_DETECTION_LOG and wald_p(own, cov) < alpha)
+    return trial, beyond, {n: float(params.as_dict()[n] * math.exp(v)) for names, v in zip(cand.free, own) for n in names}
+
+
+def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
+            params: ModelParams, *, alpha: float, min_gain: float, max_groups: int, stop_factor: float,
+            tested: list[dict[str, Any]], progress: bool) -> SelectedModel:
+    """Forward selection again over the parameter groups left out, on a model that has changed after selection (a
+    term in place of an effect): a group an effect had taken in (the damping of a yaw stop for a yaw friction
+    higher) is tried again, round by round, the best that passes the validation test accepted, while the model
+    leaves the error above ``stop_factor`` times the noise (as forward selection stops)."""
+    for round_ in range(max_groups - len(model.groups)):
+        y = model.y(val)
+        ratios = [r / noise[o] for r, o in zip(rms(model.window(), y, val), OUTPUTS)]
+        if progress:
+            print(f"  again {round_ + 1}: {model.names} leave " + ", ".join(f"{o} {r:.3g}" for o, r in zip(OUTPUTS, ratios))
+                  + " times the noise", flush=True)
+        if all(r <= stop_factor for r in ratios):
+            break
+        lag = lagging_output(ratios)
+        cost, po = model.cost(val), model.output_cost(val)
+        taken = {g.key for g in model.groups}
+        best = None
+        for cand in (g for g in groups if g.key not in taken):
+            trial, beyond, p = group_trial(model, cand, est, params, alpha)
+            cv = trial.cost(val)
+            d = cost - cv
+            po_t = trial.output_cost(val)
+            g = gain(po, po_t) if lag is None else max(gain(po, po_t), gain(po[lag], po_t[lag]))
+            p_val = paired_test(d)[1]
+            tested.append({"effect": "parameter", "channel": cand.channel, "group": cand.name, "round": round_ + 1,
+                           "readmitted": True, "parameters": {k: round(v, 6) for k, v in p.items()},
+                           "relative_gain": round(float(d.sum() / max(cost.sum(), 1e-12)), 4), "output_gain": round(g, 4),
+                           "p_value": p_val, "folds": 1})
+            if progress:
+                print(f"  again {round_ + 1}: {cand.key:28s} gain {100 * max(g, -9.99):6.1f} %  p = {p_val:.2g}", flush=True)
+            if p_val < alpha and g >= min_gain and beyond and (best is None or g > best[0]):
+                best = (g, trial)
+        if best is None:
+            break
+        model = best[1]
+    return model
 
 
 #: An output whose validation error is still this many times its noise while the other's is at most half as far

@@ -14,7 +14,7 @@ of a parameter or an effect is not in the library's list for its equation, so it
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,13 +25,13 @@ from trms_sim.effects import Effect, ParameterSpec, SensorOffset
 from trms_sim.model import make_derivative
 from trms_sim.terms import TERM_LIBRARY, TermTorques, allowed, evaluate
 
-from .candidates import Candidate
+from .candidates import Candidate, ParameterGroup
 from .model import Selected, SelectedModel, axis, with_candidate, without
 from .statistics import paired_test
 from .windows import OUTPUTS, Windows, gain, rms
 
 __all__ = ["TermCandidate", "TERM_DETECTION_NM", "MAX_TERMS", "TORQUE_EFFECTS", "residual_torques", "propose", "discover",
-           "imitated", "replace_torque_effects", "replace_groups"]
+           "imitated", "replace_torque_effects", "replace_groups", "thrust_for_terms", "THRUST_SHAPES"]
 
 #: Smallest RMS torque (N m, over the estimation windows) a term must add to be one.
 TERM_DETECTION_NM = 0.002
@@ -151,9 +151,12 @@ def _candidates(model: SelectedModel, est: np.ndarray, taken: set[str]) -> list[
 
 
 def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarray, noise: dict[str, float], *, alpha: float,
-             min_gain: float, stop_factor: float, progress: bool = False) -> tuple[SelectedModel, list[dict[str, Any]]]:
+             min_gain: float, stop_factor: float, groups: Sequence[ParameterGroup] = (), progress: bool = False
+             ) -> tuple[SelectedModel, list[dict[str, Any]]]:
     """Terms added to ``model`` one at a time, the best of each round's proposals that passes the validation test,
-    while the model leaves the error above ``stop_factor`` times the noise; with every candidate tested."""
+    while the model leaves the error above ``stop_factor`` times the noise; with every candidate tested. A term in a
+    rotor's own state on its own equation gives way to that rotor's thrust group from ``groups`` where the group
+    explains the data as well (:func:`thrust_for_terms`)."""
     tested: list[dict[str, Any]] = []
     for round_ in range(MAX_TERMS):
         y = model.y(val)
@@ -182,6 +185,7 @@ def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarra
         if best is None:
             break
         model = best[1]
+    model = thrust_for_terms(model, groups, est, val, alpha, tested, progress)
     model = replace_groups(model, est, val, alpha, min_gain, tested, progress)
     return replace_torque_effects(model, est, val, alpha, tested, progress), tested
 
@@ -189,6 +193,43 @@ def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarra
 #: The library's functions of a rotor's own state: a group of that rotor (its thrust, its lag) is not replaced by one,
 #: which is the group's shape again (a main thrust a little higher is a torque in ``tau1`` on pitch).
 ROTOR_FUNCTIONS = {"main": ("tau1", "tau1*abs(tau1)"), "tail": ("tau2", "tau2*abs(tau2)")}
+
+
+#: A term on an equation in the state of the rotor that drives it is that rotor's thrust curve in another form (a main
+#: thrust a little lower is a pitch torque in ``tau1`` and ``tau1*abs(tau1)``): the group it stands for.
+THRUST_SHAPES = {("pitch", "tau1"): "main_thrust", ("pitch", "tau1*abs(tau1)"): "main_thrust",
+                 ("yaw", "tau2"): "tail_thrust", ("yaw", "tau2*abs(tau2)"): "tail_thrust"}
+
+
+def thrust_for_terms(model: SelectedModel, groups: Sequence[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
+                     tested: list[dict[str, Any]], progress: bool) -> SelectedModel:
+    """A selected term of :data:`THRUST_SHAPES` replaced by its rotor's thrust group (fitted with everything else on
+    ``est``) unless the term explains the validation windows significantly better (paired test): the spec names a
+    term only where no parameter change explains the data as well. Forward selection can pass the group over (beside
+    a cable or another rotor's group its gain falls short) and then take the term, which is half of the group."""
+    for sel in list(model.effects):
+        if not isinstance(sel.cand, TermCandidate):
+            continue
+        name = THRUST_SHAPES.get((sel.cand.channel, sel.cand.function))
+        group = next((g for g in groups if g.name == name), None)
+        if group is None or any(g.name == name for g in model.groups):
+            continue
+        rest = model.copy()
+        rest.effects = [s for s in rest.effects if s is not sel]
+        trial, _fit = with_candidate(rest, group, est)
+        d = trial.cost(val) - model.cost(val)  # > 0 where the term explains a window better
+        cost = float(model.cost(val).sum())
+        p_val = paired_test(d)[1]
+        keep = p_val < alpha and d.sum() > 0
+        tested.append({"effect": "parameter", "channel": group.channel, "group": name, "round": 0, "replaces": sel.cand.key,
+                       "parameters": {k: round(v, 6) for k, v in trial.logf.items()},
+                       "relative_gain": round(float(-d.sum() / max(cost, 1e-12)), 4), "p_value": p_val, "folds": 1})
+        if progress:
+            print(f"  {name} in place of {sel.cand.key}: validation cost {cost + float(d.sum()):.4g} against {cost:.4g}, "
+                  f"p = {p_val:.2g}: {'the term stays' if keep else 'the group'}", flush=True)
+        if not keep:
+            model = trial
+    return model
 
 
 def replace_groups(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float,
