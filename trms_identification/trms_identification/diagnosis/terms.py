@@ -207,22 +207,21 @@ def thrust_for_terms(model: SelectedModel, groups: Sequence[ParameterGroup], est
     ``est``) unless the term explains the validation windows significantly better (paired test): the spec names a
     term only where no parameter change explains the data as well. Forward selection can pass the group over (beside
     a cable or another rotor's group its gain falls short) and then take the term, which is half of the group."""
-    for sel in list(model.effects):
-        if not isinstance(sel.cand, TermCandidate):
-            continue
+    for key in [s.cand.key for s in model.effects if isinstance(s.cand, TermCandidate)]:
+        sel = next(s for s in model.effects if s.cand.key == key)  # a replacement refits every effect: new records
         name = THRUST_SHAPES.get((sel.cand.channel, sel.cand.function))
         group = next((g for g in groups if g.name == name), None)
         if group is None or any(g.name == name for g in model.groups):
             continue
         rest = model.copy()
-        rest.effects = [s for s in rest.effects if s is not sel]
+        rest.effects = [s for s in rest.effects if s.cand.key != key]
         trial, _fit = with_candidate(rest, group, est)
         d = trial.cost(val) - model.cost(val)  # > 0 where the term explains a window better
         cost = float(model.cost(val).sum())
         p_val = paired_test(d)[1]
         keep = p_val < alpha and d.sum() > 0
         tested.append({"effect": "parameter", "channel": group.channel, "group": name, "round": 0, "replaces": sel.cand.key,
-                       "parameters": {k: round(v, 6) for k, v in trial.logf.items()},
+                       "parameters": {n: round(getattr(trial.params(), n), 6) for names in group.free for n in names},
                        "relative_gain": round(float(-d.sum() / max(cost, 1e-12)), 4), "p_value": p_val, "folds": 1})
         if progress:
             print(f"  {name} in place of {sel.cand.key}: validation cost {cost + float(d.sum()):.4g} against {cost:.4g}, "
@@ -290,13 +289,11 @@ def replace_torque_effects(model: SelectedModel, est: np.ndarray, val: np.ndarra
                            progress: bool) -> SelectedModel:
     """A selected effect of :data:`TORQUE_EFFECTS` replaced by the first term proposed without it (in the pursuit's
     order) that explains the validation windows significantly better (paired test) with a lower error."""
-    for sel in list(model.effects):
-        eq = TORQUE_EFFECTS.get(sel.cand.key)
-        if eq is None:
-            continue
-        rest = model.copy()
-        rest.effects = [s for s in rest.effects if s is not sel]
-        for trial, rel, p_val, beyond in _in_place(model, rest, eq, sel.cand.key, est, val, tested, progress):
+    for key in [s.cand.key for s in model.effects if s.cand.key in TORQUE_EFFECTS]:
+        eq = TORQUE_EFFECTS[key]
+        rest = model.copy()  # by key: a replacement refits every effect (new records)
+        rest.effects = [s for s in rest.effects if s.cand.key != key]
+        for trial, rel, p_val, beyond in _in_place(model, rest, eq, key, est, val, tested, progress):
             if p_val < alpha and rel > 0 and beyond:
                 model = trial
                 break
