@@ -13,7 +13,7 @@ from trms_identification.diagnosis import diagnose
 from trms_identification.diagnosis.candidates import parameter_groups
 from trms_identification.diagnosis.fitting import fit_grid
 from trms_identification.diagnosis.model import SelectedModel, with_candidate
-from trms_identification.diagnosis.terms import TermCandidate, propose, thrust_for_terms
+from trms_identification.diagnosis.terms import TermCandidate, groups_for_terms, propose
 from trms_identification.diagnosis.windows import Windows
 from trms_sim import simulate
 from trms_sim.params import default_params
@@ -64,7 +64,7 @@ def test_a_term_in_a_rotors_own_state_gives_way_to_that_rotors_thrust():
     with_term, _fit = with_candidate(SelectedModel(win), term, est)
     assert with_term.effects[0].params["coefficient"] < -0.005  # the term takes the weaker thrust in
     tested: list = []
-    out = thrust_for_terms(with_term, parameter_groups(data, params), est, val, 0.05, tested, False)
+    out = groups_for_terms(with_term, parameter_groups(data, params), est, val, 0.05, tested, False)
     assert [g.name for g in out.groups] == ["tail_thrust"] and not out.effects, tested
     fitted = out.params()
     assert fitted.a2 == pytest.approx(0.85 * params.a2, rel=0.05) and fitted.b2 == pytest.approx(0.85 * params.b2, rel=0.05)

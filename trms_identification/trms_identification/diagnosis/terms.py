@@ -31,7 +31,7 @@ from .statistics import paired_test
 from .windows import OUTPUTS, Windows, gain, rms
 
 __all__ = ["TermCandidate", "TERM_DETECTION_NM", "MAX_TERMS", "TORQUE_EFFECTS", "residual_torques", "propose", "discover",
-           "imitated", "replace_torque_effects", "replace_groups", "thrust_for_terms", "THRUST_SHAPES"]
+           "imitated", "replace_torque_effects", "replace_groups", "groups_for_terms", "THRUST_SHAPES"]
 
 #: Smallest RMS torque (N m, over the estimation windows) a term must add to be one.
 TERM_DETECTION_NM = 0.002
@@ -154,9 +154,8 @@ def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarra
              min_gain: float, stop_factor: float, groups: Sequence[ParameterGroup] = (), progress: bool = False
              ) -> tuple[SelectedModel, list[dict[str, Any]]]:
     """Terms added to ``model`` one at a time, the best of each round's proposals that passes the validation test,
-    while the model leaves the error above ``stop_factor`` times the noise; with every candidate tested. A term in a
-    rotor's own state on its own equation gives way to that rotor's thrust group from ``groups`` where the group
-    explains the data as well (:func:`thrust_for_terms`)."""
+    while the model leaves the error above ``stop_factor`` times the noise; with every candidate tested. A term gives
+    way to a group of its axis from ``groups`` where the group explains the data as well (:func:`groups_for_terms`)."""
     tested: list[dict[str, Any]] = []
     for round_ in range(MAX_TERMS):
         y = model.y(val)
@@ -185,7 +184,7 @@ def discover(model: SelectedModel, win: Windows, est: np.ndarray, val: np.ndarra
         if best is None:
             break
         model = best[1]
-    model = thrust_for_terms(model, groups, est, val, alpha, tested, progress)
+    model = groups_for_terms(model, groups, est, val, alpha, tested, progress)
     model = replace_groups(model, est, val, alpha, min_gain, tested, progress)
     return replace_torque_effects(model, est, val, alpha, tested, progress), tested
 
@@ -201,30 +200,40 @@ THRUST_SHAPES = {("pitch", "tau1"): "main_thrust", ("pitch", "tau1*abs(tau1)"): 
                  ("yaw", "tau2"): "tail_thrust", ("yaw", "tau2*abs(tau2)"): "tail_thrust"}
 
 
-def thrust_for_terms(model: SelectedModel, groups: Sequence[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
+def groups_for_terms(model: SelectedModel, groups: Sequence[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
                      tested: list[dict[str, Any]], progress: bool) -> SelectedModel:
-    """A selected term of :data:`THRUST_SHAPES` replaced by its rotor's thrust group (fitted with everything else on
-    ``est``) unless the term explains the validation windows significantly better (paired test): the spec names a
-    term only where no parameter change explains the data as well. Forward selection can pass the group over (beside
-    a cable or another rotor's group its gain falls short) and then take the term, which is half of the group."""
+    """Each selected term replaced by a parameter group of its equation's axis not yet selected, fitted with everything
+    else on ``est`` (for a term in the state of the rotor that drives the equation, :data:`THRUST_SHAPES`, that
+    rotor's thrust group; otherwise the group that leaves the lowest validation cost), unless the term explains the
+    validation windows significantly better (paired test): the spec names a term only where no parameter change
+    explains the data as well. Forward selection can pass a group over beside larger causes and the term search then
+    take a term for it (a yaw torque in ``tau2`` for a weaker tail rotor, one in ``dpsi*abs(dpsi)`` for a lighter
+    yaw)."""
     for key in [s.cand.key for s in model.effects if isinstance(s.cand, TermCandidate)]:
         sel = next(s for s in model.effects if s.cand.key == key)  # a replacement refits every effect: new records
-        name = THRUST_SHAPES.get((sel.cand.channel, sel.cand.function))
-        group = next((g for g in groups if g.name == name), None)
-        if group is None or any(g.name == name for g in model.groups):
+        shape = THRUST_SHAPES.get((sel.cand.channel, sel.cand.function))
+        taken = {g.name for g in model.groups}
+        pool = [g for g in groups if g.name not in taken and (g.name == shape if shape else axis(g) == sel.cand.channel)]
+        if not pool:
             continue
         rest = model.copy()
         rest.effects = [s for s in rest.effects if s.cand.key != key]
-        trial, _fit = with_candidate(rest, group, est)
-        d = trial.cost(val) - model.cost(val)  # > 0 where the term explains a window better
+        best = None
+        for g in pool:
+            trial, _fit = with_candidate(rest, g, est)
+            c = trial.cost(val)
+            if best is None or c.sum() < best[0].sum():
+                best = (c, trial, g)
+        c, trial, group = best
+        d = c - model.cost(val)  # > 0 where the term explains a window better
         cost = float(model.cost(val).sum())
         p_val = paired_test(d)[1]
         keep = p_val < alpha and d.sum() > 0
-        tested.append({"effect": "parameter", "channel": group.channel, "group": name, "round": 0, "replaces": sel.cand.key,
+        tested.append({"effect": "parameter", "channel": group.channel, "group": group.name, "round": 0, "replaces": key,
                        "parameters": {n: round(getattr(trial.params(), n), 6) for names in group.free for n in names},
                        "relative_gain": round(float(-d.sum() / max(cost, 1e-12)), 4), "p_value": p_val, "folds": 1})
         if progress:
-            print(f"  {name} in place of {sel.cand.key}: validation cost {cost + float(d.sum()):.4g} against {cost:.4g}, "
+            print(f"  {group.name} in place of {key}: validation cost {cost + float(d.sum()):.4g} against {cost:.4g}, "
                   f"p = {p_val:.2g}: {'the term stays' if keep else 'the group'}", flush=True)
         if not keep:
             model = trial
