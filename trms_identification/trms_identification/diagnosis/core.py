@@ -134,6 +134,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     rms_nom = dict(zip(OUTPUTS, rms(win, y_nom_val, val)))
     every_candidate: list[Any] = [*candidates(ds), *(parameter_groups(ds, params, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
                                                      if parameters else [])]
+    groups = [c for c in every_candidate if isinstance(c, ParameterGroup)]
     options = dict(alpha=alpha, min_gain=min_gain, max_effects=max_effects, max_groups=max_groups, parameters=parameters,
                    stop_factor=stop_factor, progress=progress)
     model, tested, first = search(win, every_candidate, est, val, noise, y_nom_val, params, **options)
@@ -181,7 +182,6 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         if progress:
             print("  left against the noise before the terms: " + ", ".join(f"{o} {v:.3g}" for o, v in ratios.items()), flush=True)
         if max(ratios.values()) > noise_factor:  # only where the verdict would otherwise be partly_explained
-            groups = [c for c in every_candidate if isinstance(c, ParameterGroup)]
             extended, tested_terms = discover(base, win, est, val, noise, alpha=alpha, min_gain=min_gain, stop_factor=stop_factor,
                                               groups=groups, progress=progress)
             tested += [{**t, "path": path} for t in tested_terms]
@@ -218,7 +218,6 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     if change is None and parameters:
         # a change the nominal model's error does not show by a jump: parameters fitted on parts, on top of the model
         # (a step named as a thrust drift: the change in the drift's place)
-        groups = [c for c in every_candidate if isinstance(c, ParameterGroup)]
         reported, change = change_instead_of_drift(model, groups, est, val, t_from, alpha, min_gain, progress)
         if progress and change is not None:
             print(f"  {change_text(change)}", flush=True)

@@ -182,22 +182,22 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
     higher) is tried again, round by round, the best that passes the validation test accepted, while the model
     leaves the error above ``stop_factor`` times the noise (as forward selection stops)."""
     for round_ in range(max_groups - len(model.groups)):
-        y = model.y(val)
-        ratios = [r / noise[o] for r, o in zip(rms(model.window(), y, val), OUTPUTS)]
+        y, mw = model.y(val), model.window()
+        ratios = [r / noise[o] for r, o in zip(rms(mw, y, val), OUTPUTS)]
         if progress:
             print(f"  again {round_ + 1}: {model.names} leave " + ", ".join(f"{o} {r:.3g}" for o, r in zip(OUTPUTS, ratios))
                   + " times the noise", flush=True)
         if all(r <= stop_factor for r in ratios):
             break
         lag = lagging_output(ratios)
-        cost, po = model.cost(val), model.output_cost(val)
+        cost, po = mw.costs(y[None], val)[0], mw.output_costs(y[None], val)[0]
         taken = {g.key for g in model.groups}
         best = None
         for cand in (g for g in groups if g.key not in taken):
             trial, beyond, p = group_trial(model, cand, est, params, alpha)
-            cv = trial.cost(val)
-            d = cost - cv
-            po_t = trial.output_cost(val)
+            yt, tw = trial.y(val), trial.window()
+            d = cost - tw.costs(yt[None], val)[0]
+            po_t = tw.output_costs(yt[None], val)[0]
             g = gain(po, po_t) if lag is None else max(gain(po, po_t), gain(po[lag], po_t[lag]))
             p_val = paired_test(d)[1]
             tested.append({"effect": "parameter", "channel": cand.channel, "group": cand.name, "round": round_ + 1,

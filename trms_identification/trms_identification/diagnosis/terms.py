@@ -196,8 +196,7 @@ ROTOR_FUNCTIONS = {"main": ("tau1", "tau1*abs(tau1)"), "tail": ("tau2", "tau2*ab
 
 #: A term on an equation in the state of the rotor that drives it is that rotor's thrust curve in another form (a main
 #: thrust a little lower is a pitch torque in ``tau1`` and ``tau1*abs(tau1)``): the group it stands for.
-THRUST_SHAPES = {("pitch", "tau1"): "main_thrust", ("pitch", "tau1*abs(tau1)"): "main_thrust",
-                 ("yaw", "tau2"): "tail_thrust", ("yaw", "tau2*abs(tau2)"): "tail_thrust"}
+THRUST_SHAPES = {("pitch" if rotor == "main" else "yaw", f): f"{rotor}_thrust" for rotor, fs in ROTOR_FUNCTIONS.items() for f in fs}
 
 
 def groups_for_terms(model: SelectedModel, groups: Sequence[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
@@ -225,8 +224,9 @@ def groups_for_terms(model: SelectedModel, groups: Sequence[ParameterGroup], est
             if best is None or c.sum() < best[0].sum():
                 best = (c, trial, g)
         c, trial, group = best
-        d = c - model.cost(val)  # > 0 where the term explains a window better
-        cost = float(model.cost(val).sum())
+        cost_w = model.cost(val)
+        d = c - cost_w  # > 0 where the term explains a window better
+        cost = float(cost_w.sum())
         p_val = paired_test(d)[1]
         keep = p_val < alpha and d.sum() > 0
         tested.append({"effect": "parameter", "channel": group.channel, "group": group.name, "round": 0, "replaces": key,
