@@ -74,3 +74,37 @@ def test_lfilter_rows_is_scipys_filter_started_in_its_steady_state_bit_for_bit()
         assert np.isnan(out[:, :, 0]).all()  # nothing written beside the view
     with pytest.raises(ValueError, match="a\\[:, 0\\] == 1"):
         lfilter_rows(np.ones((5, 2)), np.full((5, 2), 2.0), u[:, :, 0], np.ones(5))
+
+
+def test_the_kernels_term_torques_leave_out_zero_coefficients_without_changing_a_bit():
+    """The compiled kernels evaluate a term function only where a coefficient of it is not zero; every torque must be
+    the full sum's (every function times its coefficient), to the last bit, for sparse and dense rows and for the
+    states of a diverging trial (huge, infinite, NaN), where 0 x inf poisons the full sum."""
+    import math
+
+    import numpy as np
+    import pytest
+
+    from trms_sim import fastpath
+
+    if not fastpath.available():
+        pytest.skip("numba is not installed")
+    rng = np.random.default_rng(7)
+    specials = [0.0, -0.0, 1e-300, 3e99, 1e101, 1e160, math.inf, -math.inf, math.nan]
+    rows, same = 0, 0
+    for trial in range(3000):
+        x = rng.normal(0.0, 2.0, 7)
+        if trial % 3 == 0:  # one or two states of a diverging trial
+            for i in rng.choice(6, size=rng.integers(1, 3), replace=False):
+                x[i] = specials[rng.integers(len(specials))] * (1 if rng.random() < 0.5 else -1)
+        e = fastpath.NEUTRAL_ROW.copy()
+        n_on = [1, 2, 3, 28][trial % 4]
+        on = rng.choice(2 * fastpath.N_TERM_FUNCTIONS, size=n_on, replace=False)
+        e[fastpath.TERM_COLUMN + on] = rng.normal(0.0, 0.1, n_on) * (rng.random(n_on) < 0.9)  # some exact zeros too
+        state = tuple(float(v) for v in x)
+        fast = fastpath._term_torques(state, e)
+        full = fastpath._all_term_torques(state, e)
+        rows += 1
+        same += all((a == b and math.copysign(1.0, a) == math.copysign(1.0, b)) or (math.isnan(a) and math.isnan(b))
+                    for a, b in zip(fast, full))
+    assert same == rows, f"{rows - same} of {rows} torques differ"

@@ -40,13 +40,14 @@ def equations(psi, dpsi, phi, dphi, tau1, tau2, xr, u1, u2, c, g1, g2, m_pitch, 
     rotor torques and ``m_pitch, m_yaw`` torques (N m) added by effects and terms (1, 1, 0, 0 for the
     nominal model).
     """
+    s_psi, c_psi = _sin(psi), _cos(psi)  # side by side: compiled, one sincos call (the same values as sin, cos)
     M1 = (c[A1] * tau1 * abs(tau1) + c[B1] * tau1) * g1        # main rotor torque
     M2 = (c[A2] * tau2 * abs(tau2) + c[B2] * tau2) * g2        # tail rotor torque
-    M_G = c[KGY] * M1 * dphi * _cos(psi)                         # gyroscopic torque
+    M_G = c[KGY] * M1 * dphi * c_psi                              # gyroscopic torque
     M_Bpsi = c[B1PSI] * dpsi + c[B2PSI] * _sgn(dpsi)            # pitch friction
     M_Bphi = c[B1PHI] * dphi + c[B2PHI] * _sgn(dphi)            # yaw friction
     M_R = c[KC_DIRECT] * tau1 + c[KC_FILTER] * xr               # cross reaction (lead-lag)
-    ddpsi = (M1 - c[MG] * _sin(psi) - M_Bpsi - M_G + m_pitch) * c[INV_I1]
+    ddpsi = (M1 - c[MG] * s_psi - M_Bpsi - M_G + m_pitch) * c[INV_I1]
     ddphi = (M2 - M_Bphi - M_R + m_yaw) * c[INV_I2]
     return (
         dpsi * c[PITCH_FREE],

@@ -13,7 +13,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -96,8 +96,8 @@ class ModelParams:
             object.__setattr__(self, f.name, float(value))
 
     def as_dict(self) -> dict[str, float]:
-        """Return the parameters as a plain ``{name: value}`` dict."""
-        return asdict(self)
+        """Return the parameters as a plain ``{name: value}`` dict (a new one: the caller may change it)."""
+        return dict(self.__dict__)  # the fields are floats (__post_init__): no deep copy needed
 
     def replace(self, **changes: float) -> ModelParams:
         """Return a copy with some parameters changed (validated)."""
