@@ -37,6 +37,7 @@ NEUTRAL_ROW = np.array(list(EFFECT_COLUMNS.values()), dtype=float)
 #: Where the missing terms' coefficients start in a table row (the order of :data:`trms_sim.terms.TERM_NAMES`).
 TERM_COLUMN = list(EFFECT_COLUMNS).index("term_pitch_0")
 N_TERM_FUNCTIONS = 14
+_COLUMN = {k: j for j, k in enumerate(EFFECT_COLUMNS)}
 _ADDED = ("cable_stiffness", "cable_stiffness_rest", *(k for k in EFFECT_COLUMNS if k.startswith("term_")))  # these add up
 #: The stages a kernel runs: the nominal equations, with the effects' in-equation terms, and with missing terms too.
 STAGES = ("nominal", "effects", "terms")
@@ -288,7 +289,7 @@ def stage_code(table: np.ndarray | None) -> int:
 def effect_table(effects, b: int) -> np.ndarray | None:
     """The (B, len(EFFECT_COLUMNS)) table of the effects' in-equation terms, None when an effect has
     none that the kernel knows (or two effects claim one column that does not add up)."""
-    table = {k: np.full(b, v) for k, v in EFFECT_COLUMNS.items()}
+    table = np.tile(NEUTRAL_ROW, (b, 1))
     seen: set[str] = set()
     for e in effects:
         terms = e.kernel_terms()
@@ -298,9 +299,10 @@ def effect_table(effects, b: int) -> np.ndarray | None:
             if k in seen and k not in _ADDED:
                 return None
             seen.add(k)
+            j = _COLUMN[k]  # an effect names only the table's columns
             v = np.broadcast_to(np.asarray(v, dtype=float), (b,))
-            table[k] = table[k] + v if k in _ADDED else v.copy()
-    return np.stack([table[k] for k in EFFECT_COLUMNS], axis=1)
+            table[:, j] = table[:, j] + v if k in _ADDED else v
+    return table
 
 
 def _table(E: np.ndarray | None, b: int) -> np.ndarray:
