@@ -108,3 +108,15 @@ def test_the_kernels_term_torques_leave_out_zero_coefficients_without_changing_a
         same += all((a == b and math.copysign(1.0, a) == math.copysign(1.0, b)) or (math.isnan(a) and math.isnan(b))
                     for a, b in zip(fast, full))
     assert same == rows, f"{rows - same} of {rows} torques differ"
+
+
+def test_the_kernels_sign_is_the_equations_sign_on_every_kind_of_float():
+    import math
+
+    from trms_sim import fastpath
+    from trms_sim.equations import sign_scalar
+
+    values = [0.0, -0.0, 1e-320, -1e-320, 2.5, -2.5, 1e308, -1e308, math.inf, -math.inf, math.nan]
+    for v in values:
+        a, b = fastpath._sgn(v), sign_scalar(v)
+        assert a == b and math.copysign(1.0, a) == math.copysign(1.0, b), (v, a, b)

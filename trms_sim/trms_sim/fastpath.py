@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .equations import bind, equations, sign_scalar
+from .equations import bind, equations
 
 __all__ = ["available", "batch_nominal", "batch_effects", "batch_windows", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN",
            "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "play_series",
@@ -67,7 +67,13 @@ def available() -> bool:
     return numba is not None
 
 
-_sgn = _inline(sign_scalar)
+def _sign_branchless(v: float) -> float:
+    """:func:`trms_sim.equations.sign_scalar`'s values (1, -1, and 0 for 0, -0 and NaN) without a branch: compiled into
+    the kernels, where the friction's sign had cost a mispredicted branch per stage (docs/performance.md)."""
+    return (v > 0.0) * 1.0 - (v < 0.0) * 1.0
+
+
+_sgn = _inline(_sign_branchless)
 _eq = _inline(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=_sgn))
 
 
