@@ -107,74 +107,28 @@ def _all_term_torques(x, e):  # pragma: no cover - compiled; every function time
 
 @_jit
 def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torques (pitch, yaw), trms_sim.terms's order
-    # _all_term_torques's values bit for bit, at a fraction of its cost: a model has one or two terms, so a function is
-    # evaluated only where one of its coefficients is not zero (the products of zero coefficients left out of the same
-    # sums in the same order). Only while every function is finite: a diverging trial (states beyond 1e100) takes
-    # every product, so that 0 x inf poisons the sum as it does there. A compiled call, not inlined into each of the
-    # four stages (that would triple the kernels' compile time); written out, because a loop over the functions with
-    # a branch in it compiles to slower code (docs/performance.md).
+    # _all_term_torques's values bit for bit, at a fraction of its cost: a model has one or two terms, so the sines and
+    # cosines (most of the cost) are taken only where a function with a coefficient not zero needs them, and 0 stands
+    # in for the others, whose products with their zero coefficients add exactly nothing to the same sums in the same
+    # order. Only while every function is finite: a diverging trial (states beyond 1e100) takes every function, so that
+    # 0 x inf poisons the sum as it does there. A compiled call, not inlined into each of the four stages (that would
+    # triple the kernels' compile time; docs/performance.md).
     psi, dpsi, phi, dphi, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5]
     if not abs(psi) + abs(dpsi) + abs(phi) + abs(dphi) + abs(t1) + abs(t2) < 1e100:  # (NaN: False)
         return _all_term_torques(x, e)
-    T = TERM_COLUMN
+    T, N = TERM_COLUMN, N_TERM_FUNCTIONS
+    both = e[T + 8] != 0.0 or e[T + N + 8] != 0.0  # dphi^2 sin(psi) cos(psi)
+    s = math.sin(psi) if both or e[T + 1] != 0.0 or e[T + N + 1] != 0.0 else 0.0
+    c = math.cos(psi) if both or e[T + 2] != 0.0 or e[T + N + 2] != 0.0 else 0.0
+    sp = math.sin(phi) if e[T + 5] != 0.0 or e[T + N + 5] != 0.0 else 0.0
+    cp = math.cos(phi) if e[T + 6] != 0.0 or e[T + N + 6] != 0.0 else 0.0
+    f = (1.0, s, c, dpsi * abs(dpsi), phi * phi * phi, sp, cp, dphi * abs(dphi), dphi * dphi * s * c, dpsi * dphi, t1,
+         t1 * abs(t1), t2, t2 * abs(t2))
     mp = 0.0
     my = 0.0
-    a, b = e[T + 0], e[T + 14]
-    if a != 0.0 or b != 0.0:
-        f = 1.0
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 1], e[T + 15]
-    if a != 0.0 or b != 0.0:
-        f = math.sin(psi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 2], e[T + 16]
-    if a != 0.0 or b != 0.0:
-        f = math.cos(psi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 3], e[T + 17]
-    if a != 0.0 or b != 0.0:
-        f = dpsi * abs(dpsi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 4], e[T + 18]
-    if a != 0.0 or b != 0.0:
-        f = phi * phi * phi
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 5], e[T + 19]
-    if a != 0.0 or b != 0.0:
-        f = math.sin(phi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 6], e[T + 20]
-    if a != 0.0 or b != 0.0:
-        f = math.cos(phi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 7], e[T + 21]
-    if a != 0.0 or b != 0.0:
-        f = dphi * abs(dphi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 8], e[T + 22]
-    if a != 0.0 or b != 0.0:
-        f = dphi * dphi * math.sin(psi) * math.cos(psi)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 9], e[T + 23]
-    if a != 0.0 or b != 0.0:
-        f = dpsi * dphi
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 10], e[T + 24]
-    if a != 0.0 or b != 0.0:
-        f = t1
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 11], e[T + 25]
-    if a != 0.0 or b != 0.0:
-        f = t1 * abs(t1)
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 12], e[T + 26]
-    if a != 0.0 or b != 0.0:
-        f = t2
-        mp, my = mp + a * f, my + b * f
-    a, b = e[T + 13], e[T + 27]
-    if a != 0.0 or b != 0.0:
-        f = t2 * abs(t2)
-        mp, my = mp + a * f, my + b * f
+    for i in range(N):
+        mp += e[T + i] * f[i]
+        my += e[T + N + i] * f[i]
     return mp, my
 
 
