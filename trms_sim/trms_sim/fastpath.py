@@ -69,7 +69,7 @@ def available() -> bool:
 
 def _sign_branchless(v: float) -> float:
     """:func:`trms_sim.equations.sign_scalar`'s values (1, -1, and 0 for 0, -0 and NaN) without a branch: compiled into
-    the kernels, where the friction's sign had cost a mispredicted branch per stage (docs/performance.md)."""
+    the kernels, where the branch had cost about a tenth of a step (docs/performance.md)."""
     return (v > 0.0) * 1.0 - (v < 0.0) * 1.0
 
 
