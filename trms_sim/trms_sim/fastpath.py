@@ -92,17 +92,22 @@ def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms o
 
 
 @_inline
-def _all_term_torques(x, e):  # pragma: no cover - compiled; every function times its coefficient, summed in order
-    psi, dpsi, phi, dphi, t1, t2 = x[0], x[1], x[2], x[3], x[4], x[5]
-    s, c = math.sin(psi), math.cos(psi)
-    f = (1.0, s, c, dpsi * abs(dpsi), phi * phi * phi, math.sin(phi), math.cos(phi), dphi * abs(dphi), dphi * dphi * s * c,
-         dpsi * dphi, t1, t1 * abs(t1), t2, t2 * abs(t2))
+def _term_sums(x, e, s, c, sp, cp):  # pragma: no cover - compiled; the library's functions at x, weighted by row e, summed
+    # in order (the sine and cosine of psi and of phi given: s, c, sp, cp)
+    dpsi, phi, dphi, t1, t2 = x[1], x[2], x[3], x[4], x[5]
+    f = (1.0, s, c, dpsi * abs(dpsi), phi * phi * phi, sp, cp, dphi * abs(dphi), dphi * dphi * s * c, dpsi * dphi, t1,
+         t1 * abs(t1), t2, t2 * abs(t2))
     mp = 0.0
     my = 0.0
     for i in range(N_TERM_FUNCTIONS):
         mp += e[TERM_COLUMN + i] * f[i]
         my += e[TERM_COLUMN + N_TERM_FUNCTIONS + i] * f[i]
     return mp, my
+
+
+@_inline
+def _all_term_torques(x, e):  # pragma: no cover - compiled; every function times its coefficient, summed in order
+    return _term_sums(x, e, math.sin(x[0]), math.cos(x[0]), math.sin(x[2]), math.cos(x[2]))
 
 
 @_jit
@@ -122,14 +127,7 @@ def _term_torques(x, e):  # pragma: no cover - compiled; the missing terms' torq
     c = math.cos(psi) if both or e[T + 2] != 0.0 or e[T + N + 2] != 0.0 else 0.0
     sp = math.sin(phi) if e[T + 5] != 0.0 or e[T + N + 5] != 0.0 else 0.0
     cp = math.cos(phi) if e[T + 6] != 0.0 or e[T + N + 6] != 0.0 else 0.0
-    f = (1.0, s, c, dpsi * abs(dpsi), phi * phi * phi, sp, cp, dphi * abs(dphi), dphi * dphi * s * c, dpsi * dphi, t1,
-         t1 * abs(t1), t2, t2 * abs(t2))
-    mp = 0.0
-    my = 0.0
-    for i in range(N):
-        mp += e[T + i] * f[i]
-        my += e[T + N + i] * f[i]
-    return mp, my
+    return _term_sums(x, e, s, c, sp, cp)
 
 
 @_inline
