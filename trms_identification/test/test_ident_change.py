@@ -30,10 +30,23 @@ def test_a_heavier_beam_from_the_middle_of_the_record_on_is_located(excitation, 
     assert found is not None
     change, _split = found
     assert change["channel"] == "pitch" and abs(change["at_s"] - at_s) <= 10.0
-    if change["group"] == "gravity":  # the gravity torque up by about the factor hidden
-        assert change["factor_after"]["Mg"] / change["factor_before"]["Mg"] == pytest.approx(1.35, rel=0.15)
+    assert change["group"] in ("gravity", "beam_load")  # the gravity torque up by about the factor hidden
+    assert change["factor_after"]["Mg"] / change["factor_before"]["Mg"] == pytest.approx(1.35, rel=0.15)
     text = change_text(change)
     assert f"{change['at_s']:g} s" in text and "--from" in text
+
+
+@pytest.mark.parametrize("excitation", ["open_loop", "closed_loop"])
+def test_a_mass_put_on_the_beam_moves_its_gravity_and_its_inertia_together(excitation):
+    """A mass at an arm raises the beam's gravity torque and its inertia at once: the beam's load, both factors
+    fitted on each side. In closed loop the part after the change holds few validation windows that differ: the
+    second fold (fitted on the validation windows, judged on the estimation ones) vouches for it there."""
+    found = _located(truth_plant.Rig(change_at_s=47.0, change={"Mg": 1.3, "I1": 1.2}), excitation, 7)
+    assert found is not None
+    change, _split = found
+    assert change["group"] == "beam_load" and abs(change["at_s"] - 47.0) <= 5.0
+    for name, factor in (("Mg", 1.3), ("I1", 1.2)):  # a grid of 10 % steps, refined in quarter steps
+        assert change["factor_after"][name] / change["factor_before"][name] == pytest.approx(factor, rel=0.05)
 
 
 @pytest.mark.parametrize("excitation", ["open_loop", "closed_loop"])

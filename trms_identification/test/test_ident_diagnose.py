@@ -360,3 +360,30 @@ def test_the_windows_signed_rank_test_gives_scipys_p_values():
         assert paired_test(d) == (float(ref.statistic), float(ref.pvalue)), d
         counted += bool(np.any(d == 0) or np.unique(np.abs(d[d != 0])).size < np.count_nonzero(d))
     assert counted >= 40  # most draws take the counted path (ties or zeros), the rest SciPy's own
+
+
+def test_a_schedule_moves_the_parameters_of_its_windows_only():
+    """A change within the record in the model (Windows' schedule): factors of 1 leave every window bit for bit as
+    it was; a factor on the windows from the fifth on equals the parameter overridden there and the rest untouched;
+    a rotor parameter or a wrong length is refused with the name."""
+    from trms_sim.params import default_params
+
+    case = make_case(4, "open_loop", 60.0)
+    params = default_params()
+    win = Windows(case.data, params, 5.0, False, False)
+    n = win.starts.size
+    every = np.arange(n)
+    plain = win.simulate([], 1, every)
+    same = Windows(case.data, params, 5.0, False, False, schedule={"Mg": np.ones(n)})
+    assert np.array_equal(same.simulate([], 1, every), plain)
+    jump = np.where(every < 4, 1.0, 1.3)
+    moved = Windows(case.data, params, 5.0, False, False, schedule={"Mg": jump, "I1": jump})
+    y = moved.simulate([], 2, every, overrides={"I1": np.array([params.I1, params.I1 * 0.9])})
+    heavy = win.simulate([], 2, every, overrides={"Mg": np.full(2, params.Mg * 1.3), "I1": np.array([params.I1, params.I1 * 0.9]) * 1.3})
+    light = win.simulate([], 2, every, overrides={"I1": np.array([params.I1, params.I1 * 0.9])})
+    assert np.allclose(y[:, 4:], heavy[:, 4:], rtol=0, atol=1e-12) and np.allclose(y[:, :4], light[:, :4], rtol=0, atol=1e-12)
+    assert not np.allclose(y[:, 4:], light[:, 4:])
+    assert np.array_equal(moved.at(params).simulate([], 1, every), y[:1])  # the schedule goes with the windows
+    for bad in ({"T11": np.ones(n)}, {"Mg": np.ones(n + 1)}, {"mass": np.ones(n)}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            Windows(case.data, params, 5.0, False, False, schedule=bad)

@@ -628,7 +628,8 @@ def judge(case: Case, d, noise_factor: float = 5.0) -> dict:
     """How a diagnosis ``d`` of the case did: each hidden cause named right, on another channel or missed;
     each finding that is no hidden cause (named falsely); effect parameters within the tolerance; the change
     within the record located; the verdict honest (``explained`` only with the extended model within
-    ``noise_factor`` times the noise). ``right``: every cause named on its channel and nothing false."""
+    ``noise_factor`` times the noise). ``right``: every cause named on its channel and nothing false (a change
+    named on a rig that stays as it is: named falsely)."""
     silent = {(e.name, e.channel) for e in case.rig.effects if not expressed(case, e)}
     truth = case.rig.keys() - silent
     found = _found_keys(d)
@@ -655,6 +656,8 @@ def judge(case: Case, d, noise_factor: float = 5.0) -> dict:
     if case.rig.change_at_s is not None:
         c = d.change
         change_ok = c is not None and abs(c["at_s"] - case.rig.change_at_s) <= 10.0
+    elif getattr(d, "change", None) is not None:  # a change named on a rig that stays as it is
+        false.append(("change", d.change.get("channel", "")))
     left = getattr(d, "rms_extended_rad", None) or {}
     honest = not (d.verdict == "explained" and left and any(left[o] > noise_factor * d.noise_rad[o] for o in left))
     outside = any(e.name == "outside_torque" for e in case.rig.effects)

@@ -5,11 +5,21 @@ The test fits parameters on parts: for each group, the windows' costs over a gri
 simulation of every window per group), then, at each boundary between windows, the best factor before and the
 best after, each on the estimation windows of its side. The boundary and group with the lowest estimation cost
 are tested on the validation windows like any candidate (paired test, and a share ``min_gain`` of the error of
-the same group with one factor throughout). A drift grows by degrees: where the model holds a thrust drift, the
-change is tried in its place and taken when it explains the validation windows better by that share (a step
-named as a drift is the failure this guards against); a true drift is better explained by itself.
-"""
+the same group with one factor throughout). Details:
 
+- a mass put on the beam at an unknown arm raises its gravity torque and its inertia together: the beam's load
+  (:data:`BEAM_LOAD`) fits both factors on each side;
+- the estimation windows cannot tell boundaries apart that differ by a validation window between them: that window
+  is judged on neither side, and once the change has passed, every window's cost places the boundary;
+- a jump of one grid step is the grid's resolution, no change;
+- a large gain the validation windows alone do not vouch for (few of them after a late change) is tested over both
+  folds, as a candidate of the selection is.
+
+A drift grows by degrees: where the model holds a thrust drift, the change is tried in its place and taken when it
+explains the validation windows better by that share (a step named as a drift is the failure this guards against);
+a true drift is better explained by itself. A change found goes into the model (:func:`schedule_of`: the windows'
+parameters jump there) and the causes that hold throughout are selected again on top of it.
+"""
 from __future__ import annotations
 
 import math
@@ -23,19 +33,45 @@ from .fitting import overrides
 from .model import SelectedModel, without
 from .statistics import CHANGE_MIN_WINDOWS, paired_test
 
-__all__ = ["CHANGE_GROUPS", "CHANGE_GRID_LOG", "Split", "best_splits", "change_on_parts", "change_instead_of_drift", "change_text"]
+__all__ = ["BEAM_LOAD", "CHANGE_GROUPS", "CHANGE_GRID_LOG", "Split", "best_splits", "change_groups", "change_on_parts", "split_of",
+           "change_instead_of_drift", "change_text", "grid_of", "schedule_of"]
 
 #: The groups a change on the rig moves: a mass put on or taken off the beam, a brake or a bearing.
-CHANGE_GROUPS = ("gravity", "pitch_inertia", "pitch_friction", "yaw_inertia", "yaw_friction")
+CHANGE_GROUPS = ("gravity", "pitch_inertia", "pitch_friction", "yaw_inertia", "yaw_friction", "beam_load")
+#: A mass put on the beam at an unknown arm raises its gravity torque (m g l) and its inertia (m l^2) together:
+#: the two factors fitted on each side, independently, on a coarser grid (:data:`BEAM_GRID_LOG`).
+BEAM_LOAD = ParameterGroup("beam_load", "pitch", (("Mg",), ("I1",)))
 #: The log factors on a group tried on each side of a boundary (x 0.55 to x 1.8, relative to the model's value).
 CHANGE_GRID_LOG = np.linspace(-0.6, 0.6, 25)
+#: The log factors on each of the beam load's two parameters (13 x 13 pairs over the same span).
+BEAM_GRID_LOG = np.linspace(-0.6, 0.6, 13)
 
 
-def _grid_costs(model: SelectedModel, group: ParameterGroup, every: np.ndarray) -> np.ndarray:
-    """(grid, windows) costs of every window with the group's factors moved by each grid value."""
+def change_groups(groups: list[ParameterGroup]) -> list[ParameterGroup]:
+    """The groups among ``groups`` a change can move, with the beam's load where its gravity and inertia are both
+    free."""
+    out = [g for g in groups if g.name in CHANGE_GROUPS]
+    names = {g.name for g in out}
+    if {"gravity", "pitch_inertia"} <= names:
+        out.append(BEAM_LOAD)
+    return out
+
+
+def grid_of(group: ParameterGroup) -> np.ndarray:
+    """(V, factors) the log factors tried on the group on each side of a boundary: one factor on all of its
+    parameters, or for the beam's load every pair of its two."""
+    if group.name == BEAM_LOAD.name:
+        a, b = np.meshgrid(BEAM_GRID_LOG, BEAM_GRID_LOG, indexing="ij")
+        return np.column_stack([a.ravel(), b.ravel()])
+    return np.repeat(CHANGE_GRID_LOG[:, None], len(group.free), axis=1)
+
+
+def _grid_costs(model: SelectedModel, group: ParameterGroup, every: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+    """(grid, windows) costs of the windows ``every`` with the group's factors moved by each grid value (the
+    group's grid, or the log factors ``X`` (V, factors))."""
     mw = model.window()
     base = mw.params.as_dict()
-    X = np.repeat(CHANGE_GRID_LOG[:, None], len(group.free), axis=1)
+    X = grid_of(group) if X is None else X
     y = mw.simulate(model.effect_list, X.shape[0], every, overrides=overrides(base, list(group.free), X))
     with np.errstate(invalid="ignore"):
         c = mw.costs(y, every)
@@ -45,7 +81,8 @@ def _grid_costs(model: SelectedModel, group: ParameterGroup, every: np.ndarray) 
 @dataclass
 class Split:
     """A group's factor on either side of a boundary: ``k`` windows before it, grid values ``vb`` and ``va``
-    (``single``: the best one throughout), the grid's costs ``C`` (grid, windows)."""
+    (``single``: the best one throughout), the grid's costs ``C`` (grid, windows). The estimation windows place
+    the boundary anywhere from ``k`` to ``k_hi``: the validation windows between are on neither side."""
 
     group: ParameterGroup
     k: int
@@ -53,35 +90,54 @@ class Split:
     va: int
     single: int
     C: np.ndarray
+    k_hi: int = -1
+
+    def __post_init__(self) -> None:
+        if self.k_hi < self.k:
+            self.k_hi = self.k
 
     def costs(self, windows: np.ndarray) -> np.ndarray:
         """The split's cost per window of ``windows``."""
         return np.where(windows < self.k, self.C[self.vb, windows], self.C[self.va, windows])
+
+    def judged(self, windows: np.ndarray) -> np.ndarray:
+        """``windows`` without those the estimation windows do not place on either side."""
+        return windows[(windows < self.k) | (windows >= self.k_hi)]
+
+    def placed(self) -> Split:
+        """The split with its boundary placed by every window's cost among those the estimation windows allow
+        (once it has passed its test)."""
+        every = np.arange(self.C.shape[1])
+        cost = [np.where(every < k, self.C[self.vb], self.C[self.va]).sum() for k in range(self.k, self.k_hi + 1)]
+        return Split(self.group, self.k + int(np.argmin(cost)), self.vb, self.va, self.single, self.C)
 
 
 def best_splits(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray, n: int) -> list[Split]:
     """For each group a change can move, the boundary (at least :data:`CHANGE_MIN_WINDOWS` windows on each side)
     whose factors fitted on each side give the lowest estimation cost on top of ``model``."""
     every = np.arange(n)
-    is_est = np.zeros(n, bool)
-    is_est[est] = True
-    out = []
-    for g in groups:
-        if g.name not in CHANGE_GROUPS:
-            continue
-        C = _grid_costs(model, g, every)  # (V, W)
-        cum = np.cumsum(np.where(is_est[None, :], C, 0.0), axis=1)  # estimation cost of windows [0, k] per value
-        total = cum[:, -1]
-        best = None
-        for k in range(CHANGE_MIN_WINDOWS, n - CHANGE_MIN_WINDOWS + 1):
-            before = cum[:, k - 1]
-            vb, va = int(np.argmin(before)), int(np.argmin(total - before))
-            cost = before[vb] + (total - before)[va]
-            if best is None or cost < best[0]:
-                best = (cost, Split(g, k, vb, va, int(np.argmin(total)), C))
-        if best is not None:
-            out.append(best[1])
-    return out
+    return [split_of(g, _grid_costs(model, g, every), est) for g in change_groups(groups)]
+
+
+def split_of(group: ParameterGroup, C: np.ndarray, fit: np.ndarray) -> Split:
+    """The boundary and the factors on each side fitted on the windows ``fit`` of the grid's costs ``C`` (V, W)."""
+    n = C.shape[1]
+    is_fit = np.zeros(n, bool)
+    is_fit[fit] = True
+    cum = np.cumsum(np.where(is_fit[None, :], C, 0.0), axis=1)  # fitted cost of windows [0, k] per value
+    total = cum[:, -1]
+    best = None
+    for k in range(CHANGE_MIN_WINDOWS, n - CHANGE_MIN_WINDOWS + 1):
+        before = cum[:, k - 1]
+        vb, va = int(np.argmin(before)), int(np.argmin(total - before))
+        cost = before[vb] + (total - before)[va]
+        if best is None or cost < best[0]:
+            best = (cost, Split(group, k, vb, va, int(np.argmin(total)), C))
+    assert best is not None, "a record of fewer than twice CHANGE_MIN_WINDOWS windows"
+    sp = best[1]
+    while sp.k_hi < n - CHANGE_MIN_WINDOWS and not is_fit[sp.k_hi]:  # the same fitted cost one boundary on
+        sp.k_hi += 1
+    return sp
 
 
 def change_on_parts(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray, val: np.ndarray, t_from: np.ndarray,
@@ -89,34 +145,86 @@ def change_on_parts(model: SelectedModel, groups: list[ParameterGroup], est: np.
     """The change of one group at one boundary on top of ``model`` (windows in time order from ``t_from`` s) that
     explains the validation windows best among those that pass there: where, what, the values on each side and
     the test, with the split; else None."""
-    passed = []
+    passed, large = [], []
+    if t_from.size < 2 * CHANGE_MIN_WINDOWS:
+        return None
     for sp in best_splits(model, groups, est, t_from.size):
-        if abs(CHANGE_GRID_LOG[sp.va] - CHANGE_GRID_LOG[sp.vb]) <= PARAMETER_DETECTION_LOG:
-            continue
-        c_single = sp.C[sp.single, val]
-        d = c_single - sp.costs(val)
-        rel = float(d.sum() / max(c_single.sum(), 1e-12))
+        G = grid_of(sp.group)
+        if np.max(np.abs(G[sp.va] - G[sp.vb])) <= max(PARAMETER_DETECTION_LOG, 1.5 * _step(G)):
+            continue  # a jump of one step is the grid's resolution, no change
+        d = _judged_gain(sp, val)
+        rel = float(d.sum() / max(sp.C[sp.single, sp.judged(val)].sum(), 1e-12))
         _, p = paired_test(d)
         if progress:
-            print(f"  change of {sp.group.name} at {t_from[sp.k]:g} s (x {math.exp(CHANGE_GRID_LOG[sp.vb]):.3g} before, "
-                  f"x {math.exp(CHANGE_GRID_LOG[sp.va]):.3g} after): gain {100 * rel:.1f} %  p = {p:.2g}", flush=True)
+            fb, fa = (" ".join(f"{math.exp(v):.3g}" for v in G[i]) for i in (sp.vb, sp.va))
+            print(f"  change of {sp.group.name} at {t_from[sp.k]:g} s (x {fb} before, x {fa} after): "
+                  f"gain {100 * rel:.1f} %  p = {p:.2g}", flush=True)
         if p < alpha and rel >= min_gain:
             passed.append((rel, p, sp))
+        elif rel >= min_gain:
+            large.append((rel, p, sp))
+    # a large gain the validation windows alone cannot vouch for (the part after a change holds a few of them): the
+    # second fold, fitted on the validation windows and judged on the estimation ones, and the test over every window,
+    # each judged by a fit that did not see it; only where it would be the largest gain, the largest first
+    best_ok = max((r[0] for r in passed), default=-np.inf)
+    for rel, _, sp in sorted((r for r in large if r[0] > best_ok), key=lambda r: -r[0]):
+        other = split_of(sp.group, sp.C, val)
+        _, p = paired_test(np.r_[_judged_gain(sp, val), _judged_gain(other, est)])
+        if progress:
+            print(f"  change of {sp.group.name} at {t_from[sp.k]:g} s, two folds: p = {p:.2g}", flush=True)
+        if p < alpha:
+            passed.append((rel, p, sp))
+            break
     if not passed:
         return None
-    rel, p, sp = max(passed, key=lambda r: r[0])
+    # the gains are each against its own group's one value throughout: among those that pass, the split that explains
+    # the validation windows best
+    rel, p, sp = min(passed, key=lambda r: float(r[2].costs(val).sum()))
+    sp = sp.placed()
     values = model.window().params.as_dict()
     nominal = model.win0.params.as_dict()
-    names = [nm for t in sp.group.free for nm in t]
-    side = {"before": CHANGE_GRID_LOG[sp.vb], "after": CHANGE_GRID_LOG[sp.va]}
+    refined = _refined(model, sp)
+    logs = {side: {nm: float(refined[side][j]) for j, t in enumerate(sp.group.free) for nm in t} for side in refined}
     k = sp.k
     out = {"at_s": round(float(t_from[k]), 2), "last_window_before_s": [round(float(t_from[k - 1]), 2), round(float(t_from[k]), 2)],
            "group": sp.group.name, "channel": sp.group.channel, "windows_before": k, "windows_after": t_from.size - k,
            "p_value": p, "relative_gain": round(rel, 4), "method": "parameters fitted on parts"}
-    for s, v in side.items():
-        out[s] = {nm: round(values[nm] * math.exp(v), 6) for nm in names}
-        out[f"factor_{s}"] = {nm: round(values[nm] * math.exp(v) / nominal[nm], 4) for nm in names}
+    for s, lv in logs.items():
+        out[s] = {nm: round(values[nm] * math.exp(v), 6) for nm, v in lv.items()}
+        out[f"factor_{s}"] = {nm: round(values[nm] * math.exp(v) / nominal[nm], 4) for nm, v in lv.items()}
     return out, sp
+
+
+def _refined(model: SelectedModel, sp: Split) -> dict[str, np.ndarray]:
+    """The log factors before and after a placed boundary that has passed its test, each refined on a grid of
+    quarter steps around its grid value and fitted on every window of its side (the grid's step would otherwise
+    leave up to half of it to other causes in the model)."""
+    G = grid_of(sp.group)
+    step = _step(G)
+    offsets = np.linspace(-0.5 * step, 0.5 * step, 5)
+    if sp.group.name == BEAM_LOAD.name:
+        a, b = np.meshgrid(offsets, offsets, indexing="ij")
+        local = np.column_stack([a.ravel(), b.ravel()])
+    else:
+        local = np.repeat(offsets[:, None], G.shape[1], axis=1)
+    every = np.arange(sp.C.shape[1])
+    out = {}
+    for side, v, windows in (("before", sp.vb, every[:sp.k]), ("after", sp.va, every[sp.k:])):
+        X = G[v][None, :] + local
+        out[side] = X[int(np.argmin(_grid_costs(model, sp.group, windows, X).sum(axis=1)))]
+    return out
+
+
+def _step(G: np.ndarray) -> float:
+    """The step of a grid of log factors (V, factors)."""
+    v = np.unique(G[:, 0])
+    return float(v[1] - v[0])
+
+
+def _judged_gain(sp: Split, windows: np.ndarray) -> np.ndarray:
+    """Per window of ``windows`` that the split places, the cost of one value throughout minus the split's."""
+    judged = sp.judged(windows)
+    return sp.C[sp.single, judged] - sp.costs(judged)
 
 
 def change_instead_of_drift(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray, val: np.ndarray,
@@ -144,6 +252,14 @@ def change_instead_of_drift(model: SelectedModel, groups: list[ParameterGroup], 
     return model, (None if found is None else found[0])
 
 
+def schedule_of(change: dict[str, Any], n: int) -> dict[str, np.ndarray]:
+    """Per-window factors (n,) of a change located by :func:`change_on_parts` (the :class:`~.windows.Windows`
+    schedule): 1 on the windows before it, from then on its value after over its value before. What the group's
+    parameters are before the change is left to the group's own factor, a cause like any other."""
+    k = change["windows_before"]
+    return {nm: np.where(np.arange(n) < k, 1.0, change["after"][nm] / change["before"][nm]) for nm in change["before"]}
+
+
 def change_text(c: dict[str, Any]) -> str:
     """The sentence that says where the rig changes within the record: the nominal model's error jumping there
     (:func:`~.statistics.change_point`) or a group's parameters fitted on each part (:func:`change_on_parts`)."""
@@ -161,4 +277,6 @@ def change_text(c: dict[str, Any]) -> str:
     return (f"the rig changes at about {c['at_s']:g} s ({c['windows_before']} windows before, {c['windows_after']} after): "
             f"the {c['group'].replace('_', ' ')} fitted on each part, {values}, explains the validation windows "
             f"{100 * c['relative_gain']:.0f} % better than one value throughout (p = {c['p_value']:.2g}){instead}. "
-            f"One set of parameters for both parts is a compromise: {parts}")
+            f"One set of parameters for both parts is a compromise: {parts}"
+            + (". The extended model carries the change (its parameters jump there; the other findings hold throughout, "
+               "and extended.yaml holds the values before it)" if c.get("in_model") else ""))

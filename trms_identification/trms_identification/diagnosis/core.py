@@ -14,9 +14,9 @@ from trms_sim.effects import Effect
 from trms_sim.params import ModelParams, default_params
 
 from .candidates import ParameterGroup, candidates, excited_rotors, parameter_groups
-from .change import change_instead_of_drift, change_text
+from .change import change_instead_of_drift, change_on_parts, change_text, schedule_of
 from .findings import Finding, effect_findings, group_findings, note_admission
-from .model import SelectedModel, axis
+from .model import SelectedModel, axis, rebased
 from .selection import eliminate, final_refit, left, polish, readmit, search
 from .statistics import change_point, noise_level, paired_test
 from .terms import discover, imitated, replace_torque_effects
@@ -59,7 +59,7 @@ class Diagnosis:
     series: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # t, measured, nominal, extended (validation windows)
     params: ModelParams | None = None  # the corrected parameters (the given ones where no group was accepted)
     dropped: list[str] = field(default_factory=list)  # groups not significantly off, effects within their limits, at the final refit
-    change: dict[str, Any] | None = None  # where the nominal model's error changes within the record (see change_point)
+    change: dict[str, Any] | None = None  # a change of the rig within the record (change_point, or change.py's parts; "in_model")
 
 
 def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float = 5.0, alpha: float = 0.05,
@@ -224,8 +224,37 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         if reported is not model:
             model, cov, more, cov_all = final_refit(reported, np.arange(w), alpha)
             dropped += more
+    on_nominal = False
+    if change is None and parameters and model.groups:
+        # a change the selected groups took in as a compromise of both parts (a gravity and a thrust between the two
+        # beams): located on the nominal model; it stands only if it is located again on top of what the selection
+        # with it in the model finds (a cause the nominal model lacks is no change)
+        found = change_on_parts(SelectedModel(win), groups, est, val, t_from, alpha, min_gain, progress)
+        change, on_nominal = (None, False) if found is None else (found[0], True)
+    if change is not None and "group" in change and parameters:
+        # the rig changed within the record: what holds throughout is selected again with the change in the model
+        # (its parameters per window, before and after), no longer as a compromise of both parts
+        with_change = _selected_with_change(ds, params, window_s, lock_pitch, lock_yaw, win, change, every_candidate, groups,
+                                            est, val, noise, options, located_again=on_nominal)
+        if with_change is not None and on_nominal:
+            # two accounts of the record, with and without the change: the change's where it explains the validation
+            # windows better (the paired test, and by min_gain), as the second search path is kept
+            c_without, c_with = model.cost(val), with_change[0].cost(val)
+            if progress:
+                print(f"  validation cost with the change {c_with.sum():.4g} against {c_without.sum():.4g} without", flush=True)
+            if not (paired_test(c_without - c_with)[1] < alpha and c_with.sum() <= (1.0 - min_gain) * c_without.sum()):
+                with_change = None
+        if with_change is None:
+            change = None
+            if progress:
+                print("  the change does not stand on top of the causes selected with it: no change", flush=True)
+        else:
+            model, cov, dropped, cov_all, change, tested_c = with_change
+            tested += tested_c
+            path = CHANGE_PATH
     effects = model.effect_list
-    y_ext_val = model.y(val) if (effects or model.groups) else y_nom_val
+    in_model = bool(model.win0.schedule)  # a change within the record, in the model
+    y_ext_val = model.y(val) if (effects or model.groups or in_model) else y_nom_val
     fit_extended = fits(win, y_ext_val, val)
     rms_ext = dict(zip(OUTPUTS, rms(win, y_ext_val, val)))
     findings = [*effect_findings(model, val, y_ext_val, fit_extended, y_nom_val, cov_all),
@@ -233,14 +262,14 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     note_admission(findings, tested, path, alpha)
     findings.sort(key=lambda f: -max(f.gain.values()))
     verdict: Verdict
-    if findings:
+    if findings or in_model:
         within = all(rms_ext[o] <= noise_factor * noise[o] for o in OUTPUTS)
         verdict = "explained" if within else "partly_explained"
     else:
         within = all(rms_nom[o] <= noise_factor * noise[o] for o in OUTPUTS)
         verdict = "none" if within else "unexplained"
     departures = _departures(win, y_nom_val, val, noise)
-    departures_ext = _departures(win, y_ext_val, val, noise) if findings else departures
+    departures_ext = _departures(win, y_ext_val, val, noise) if (findings or in_model) else departures
     series = {"t": ds.t[win.idx[val]].ravel(), "measured": win.y_win[val].reshape(-1, 2), "nominal": y_nom_val.reshape(-1, 2),
               "extended": y_ext_val.reshape(-1, 2), "u": ds.u[win.idx[val]].reshape(-1, 2)}
     return Diagnosis(verdict=verdict, findings=findings, fit_nominal={k: round(v, 2) for k, v in fit_nominal.items()},
@@ -248,6 +277,44 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                      noise_rad=noise, rms_nominal_rad=rms_nom, rms_extended_rad=rms_ext, departures=departures,
                      departures_extended=departures_ext, elapsed_s=time.monotonic() - started,
                      effects=effects, series=series, params=model.params(), dropped=dropped, change=change)
+
+
+#: The search path of a selection made with a change located within the record in the model.
+CHANGE_PATH = 3
+
+
+def _selected_with_change(ds: Dataset, params: ModelParams, window_s: float, lock_pitch: bool, lock_yaw: bool, win: Windows,
+                          change: dict[str, Any], every_candidate: list[Any], groups: list[ParameterGroup], est: np.ndarray,
+                          val: np.ndarray, noise: dict[str, float], options: dict[str, Any], located_again: bool = False
+                          ) -> tuple[SelectedModel, np.ndarray, list[str], np.ndarray | None, dict[str, Any], list[dict[str, Any]]] | None:
+    """The selection on windows whose parameters jump as ``change`` says (what they are before it a cause like any
+    other), the change then located again on top of what was selected (its values no longer bent by a cause that
+    holds throughout), and the final refit with it: the model, its covariances, what was dropped, the change and
+    every candidate tested. None where ``located_again`` is asked and the change is not."""
+    n = win.starts.size
+    schedule = schedule_of(change, n)
+    win_c = Windows(ds, params, window_s, lock_pitch, lock_yaw, schedule=schedule)
+    y_c_val = win_c.simulate([], 1, val)[0]
+    if options["progress"]:
+        jump = ", ".join(f"{k} x {v[-1]:.3g}" for k, v in schedule.items())
+        print(f"  with the change in the model ({jump} from {change['at_s']:g} s on): the selection again", flush=True)
+    model, tested, _ = search(win_c, every_candidate, est, val, noise, y_c_val, params, **options)
+    again = change_on_parts(rebased(model, win), groups, est, val, ds.t[win.idx[:, 0]], options["alpha"], options["min_gain"],
+                            options["progress"])
+    if again is None and located_again:
+        return None
+    if again is not None:
+        change = again[0]
+        model = rebased(model, Windows(ds, params, window_s, lock_pitch, lock_yaw, schedule=schedule_of(change, n)))
+    model, cov, dropped, cov_all = final_refit(model, np.arange(n), options["alpha"])
+    # the values on each side as the final refit leaves them (the group's own factor before, the jump after it)
+    final, nominal = model.params().as_dict(), params.as_dict()
+    jump = {nm: float(f[-1]) for nm, f in model.win0.schedule.items()}
+    change = {**change, "in_model": True,
+              "before": {nm: round(final[nm], 6) for nm in jump}, "after": {nm: round(final[nm] * j, 6) for nm, j in jump.items()},
+              "factor_before": {nm: round(final[nm] / nominal[nm], 4) for nm in jump},
+              "factor_after": {nm: round(final[nm] * j / nominal[nm], 4) for nm, j in jump.items()}}
+    return model, cov, dropped, cov_all, change, [{**t, "path": CHANGE_PATH} for t in tested]
 
 
 def _follows(model: SelectedModel, val: np.ndarray, rms_nom: dict[str, float], noise: dict[str, float]) -> bool:

@@ -144,6 +144,14 @@ class SelectedModel:
         return self.window().output_costs(self.y(windows)[None], windows)[0]
 
 
+def rebased(model: SelectedModel, win0: Windows) -> SelectedModel:
+    """The same selection (groups, their factors, effects) on other base windows: the same record with or
+    without a change's schedule."""
+    m = SelectedModel(win0)
+    m.groups, m.logf, m.effects = list(model.groups), dict(model.logf), list(model.effects)
+    return m
+
+
 def without(model: SelectedModel, item: ParameterGroup | Candidate, est: np.ndarray, *, refit: bool = True) -> SelectedModel:
     """The model without one accepted group or effect, the remaining groups refitted on ``est`` (or left as they are)."""
     if isinstance(item, ParameterGroup):

@@ -35,7 +35,8 @@ class Windows:
     """The windowed simulation of one dataset at one parameter set (see the module docstring)."""
 
     def __init__(self, ds: Dataset, params: ModelParams, window_s: float, lock_pitch: bool, lock_yaw: bool,
-                 starts: np.ndarray | None = None, length: int | None = None) -> None:
+                 starts: np.ndarray | None = None, length: int | None = None,
+                 schedule: dict[str, np.ndarray] | None = None) -> None:
         self.ds, self.params, self.lock_pitch, self.lock_yaw = ds, params, lock_pitch, lock_yaw
         self.L = max(10, round(window_s / ds.dt)) if length is None else int(length)
         n = ds.t.size
@@ -60,10 +61,17 @@ class Windows:
         self.energy = np.sum((self.y_win - ref) ** 2, axis=(0, 1)) + 1e-12  # per output, for normalisation
         self.idx = idx
         self._rotor_cache: dict[tuple[float, ...], np.ndarray] = {}
+        # a rig changed within the record: factors (W,) per window on parameters of the equations (not the rotors')
+        self.schedule = {k: np.asarray(v, float) for k, v in (schedule or {}).items()}
+        for k, v in self.schedule.items():
+            if k in ROTOR_KEYS or k not in params.as_dict() or v.shape != self.starts.shape:
+                raise ValueError(f"schedule: {k!r} must be a parameter of the equations with one factor per window "
+                                 f"({self.starts.size}), not {v.shape}")
 
     def at(self, params: ModelParams) -> Windows:
         """The same windows of the same record at other parameters."""
-        return Windows(self.ds, params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L)
+        return Windows(self.ds, params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L,
+                       schedule=self.schedule)
 
     def _rotor_of(self, values: tuple[float, ...]) -> np.ndarray:
         """(N, 3) rotor states of the record's own voltages for the rotor parameters ``values`` (ROTOR_KEYS
@@ -162,8 +170,7 @@ class Windows:
         values = {k: np.full(p_count, v) for k, v in own.items()}
         for k, v in (overrides or {}).items():
             values[k] = np.broadcast_to(np.asarray(v, float), (p_count,))
-        c = coefficients(values, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, cross_gain=cross_gain(other))
-        C = np.repeat(np.stack([np.broadcast_to(np.asarray(v, dtype=float), (p_count,)) for v in c], axis=1), w, axis=0)
+        C = self._coefficients(values, other, p_count, windows)
         E = None if table is None or not np.any(table != fastpath.NEUTRAL_ROW) else table
         if in_fx:
             U, row = u_eff, np.repeat(np.arange(p_count), w) if u_eff.shape[0] == p_count else np.zeros(b, np.int64)
@@ -176,16 +183,39 @@ class Windows:
         y = np.stack([pitch, yaw], axis=-1).reshape(p_count, w, self.L, 2)
         return np.where(np.isfinite(y), y, 1e3)
 
+    def _coefficients(self, values: dict[str, np.ndarray], other: list[Effect], p_count: int, windows: np.ndarray) -> np.ndarray:
+        """(P * Wsel, coefficients) the equations' coefficients of each member and window: the values (P,) of each
+        parameter, times the window's factor where a schedule moves it."""
+        gain = cross_gain(other)
+
+        def of(vals: dict[str, np.ndarray]) -> np.ndarray:
+            c = coefficients(vals, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, cross_gain=gain)
+            return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (p_count,)) for v in c], axis=1)  # (P, K)
+
+        w = windows.size
+        if not self.schedule:
+            return np.repeat(of(values), w, axis=0)
+        levels = np.stack([self.schedule[k][windows] for k in self.schedule], axis=1)  # (Wsel, scheduled)
+        C = None
+        for level in np.unique(levels, axis=0):  # one coefficient set per distinct factor set (before and after)
+            c = of({**values, **{k: values[k] * f for k, f in zip(self.schedule, level)}})
+            if C is None:
+                C = np.empty((p_count, w, c.shape[1]))
+            C[:, np.all(levels == level, axis=1), :] = c[:, None, :]
+        return C.reshape(p_count * w, -1)
+
     def _simulate_general(self, u_eff: np.ndarray, x0: np.ndarray, batch_fx: list[Effect], p_count: int, windows: np.ndarray,
                           overrides: dict[str, np.ndarray] | None) -> np.ndarray:
         """:meth:`simulate` by :func:`trms_sim.simulate_batch` on the windows' inputs cut out (any effect)."""
         w = windows.size
         u_win = u_eff[:, self.idx[windows], :]  # (P, W, L, 2)
         params: Any = self.params
-        if overrides:
+        if overrides or self.schedule:
             params = {k: np.full(p_count * w, v) for k, v in self.params.as_dict().items()}
-            for k, v in overrides.items():
+            for k, v in (overrides or {}).items():
                 params[k] = np.repeat(np.asarray(v, float), w)
+            for k, f in self.schedule.items():
+                params[k] = params[k] * np.tile(f[windows], p_count)
         tr = simulate_batch(u_win.reshape(p_count * w, self.L, 2), self.ds.dt, params=params, x0=x0.reshape(p_count * w, 7),
                             effects=batch_fx, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, batch=p_count * w)
         y = tr.y[:, :self.L, :].reshape(p_count, w, self.L, 2)
