@@ -57,13 +57,30 @@ def change_groups(groups: list[ParameterGroup]) -> list[ParameterGroup]:
     return out
 
 
+def _axis(group: ParameterGroup) -> np.ndarray:
+    """The log factors tried on each of the group's factors."""
+    return BEAM_GRID_LOG if group.name == BEAM_LOAD.name else CHANGE_GRID_LOG
+
+
+def _step(group: ParameterGroup) -> float:
+    """The step of the group's grid of log factors."""
+    v = _axis(group)
+    return float(v[1] - v[0])
+
+
+def _points(group: ParameterGroup, values: np.ndarray) -> np.ndarray:
+    """(V, factors) from log values (n,): one value on all of the group's parameters, or for the beam's load every
+    pair of values on its two."""
+    if group.name == BEAM_LOAD.name:
+        a, b = np.meshgrid(values, values, indexing="ij")
+        return np.column_stack([a.ravel(), b.ravel()])
+    return np.repeat(values[:, None], len(group.free), axis=1)
+
+
 def grid_of(group: ParameterGroup) -> np.ndarray:
     """(V, factors) the log factors tried on the group on each side of a boundary: one factor on all of its
     parameters, or for the beam's load every pair of its two."""
-    if group.name == BEAM_LOAD.name:
-        a, b = np.meshgrid(BEAM_GRID_LOG, BEAM_GRID_LOG, indexing="ij")
-        return np.column_stack([a.ravel(), b.ravel()])
-    return np.repeat(CHANGE_GRID_LOG[:, None], len(group.free), axis=1)
+    return _points(group, _axis(group))
 
 
 def _grid_costs(model: SelectedModel, group: ParameterGroup, every: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
@@ -150,7 +167,7 @@ def change_on_parts(model: SelectedModel, groups: list[ParameterGroup], est: np.
         return None
     for sp in best_splits(model, groups, est, t_from.size):
         G = grid_of(sp.group)
-        if np.max(np.abs(G[sp.va] - G[sp.vb])) <= max(PARAMETER_DETECTION_LOG, 1.5 * _step(G)):
+        if np.max(np.abs(G[sp.va] - G[sp.vb])) <= max(PARAMETER_DETECTION_LOG, 1.5 * _step(sp.group)):
             continue  # a jump of one step is the grid's resolution, no change
         d = _judged_gain(sp, val)
         rel = float(d.sum() / max(sp.C[sp.single, sp.judged(val)].sum(), 1e-12))
@@ -200,25 +217,14 @@ def _refined(model: SelectedModel, sp: Split) -> dict[str, np.ndarray]:
     quarter steps around its grid value and fitted on every window of its side (the grid's step would otherwise
     leave up to half of it to other causes in the model)."""
     G = grid_of(sp.group)
-    step = _step(G)
-    offsets = np.linspace(-0.5 * step, 0.5 * step, 5)
-    if sp.group.name == BEAM_LOAD.name:
-        a, b = np.meshgrid(offsets, offsets, indexing="ij")
-        local = np.column_stack([a.ravel(), b.ravel()])
-    else:
-        local = np.repeat(offsets[:, None], G.shape[1], axis=1)
+    step = _step(sp.group)
+    local = _points(sp.group, np.linspace(-0.5 * step, 0.5 * step, 5))
     every = np.arange(sp.C.shape[1])
     out = {}
     for side, v, windows in (("before", sp.vb, every[:sp.k]), ("after", sp.va, every[sp.k:])):
         X = G[v][None, :] + local
         out[side] = X[int(np.argmin(_grid_costs(model, sp.group, windows, X).sum(axis=1)))]
     return out
-
-
-def _step(G: np.ndarray) -> float:
-    """The step of a grid of log factors (V, factors)."""
-    v = np.unique(G[:, 0])
-    return float(v[1] - v[0])
 
 
 def _judged_gain(sp: Split, windows: np.ndarray) -> np.ndarray:

@@ -234,8 +234,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     if change is not None and "group" in change and parameters:
         # the rig changed within the record: what holds throughout is selected again with the change in the model
         # (its parameters per window, before and after), no longer as a compromise of both parts
-        with_change = _selected_with_change(ds, params, window_s, lock_pitch, lock_yaw, win, change, every_candidate, groups,
-                                            est, val, noise, options, located_again=on_nominal)
+        with_change = _selected_with_change(win, change, every_candidate, groups, est, val, t_from, noise, options,
+                                            located_again=on_nominal)
         if with_change is not None and on_nominal:
             # two accounts of the record, with and without the change: the change's where it explains the validation
             # windows better (the paired test, and by min_gain), as the second search path is kept
@@ -283,9 +283,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
 CHANGE_PATH = 3
 
 
-def _selected_with_change(ds: Dataset, params: ModelParams, window_s: float, lock_pitch: bool, lock_yaw: bool, win: Windows,
-                          change: dict[str, Any], every_candidate: list[Any], groups: list[ParameterGroup], est: np.ndarray,
-                          val: np.ndarray, noise: dict[str, float], options: dict[str, Any], located_again: bool = False
+def _selected_with_change(win: Windows, change: dict[str, Any], every_candidate: list[Any], groups: list[ParameterGroup],
+                          est: np.ndarray, val: np.ndarray, t_from: np.ndarray, noise: dict[str, float], options: dict[str, Any],
+                          located_again: bool = False
                           ) -> tuple[SelectedModel, np.ndarray, list[str], np.ndarray | None, dict[str, Any], list[dict[str, Any]]] | None:
     """The selection on windows whose parameters jump as ``change`` says (what they are before it a cause like any
     other), the change then located again on top of what was selected (its values no longer bent by a cause that
@@ -293,22 +293,21 @@ def _selected_with_change(ds: Dataset, params: ModelParams, window_s: float, loc
     every candidate tested. None where ``located_again`` is asked and the change is not."""
     n = win.starts.size
     schedule = schedule_of(change, n)
-    win_c = Windows(ds, params, window_s, lock_pitch, lock_yaw, schedule=schedule)
+    win_c = win.with_schedule(schedule)
     y_c_val = win_c.simulate([], 1, val)[0]
     if options["progress"]:
         jump = ", ".join(f"{k} x {v[-1]:.3g}" for k, v in schedule.items())
         print(f"  with the change in the model ({jump} from {change['at_s']:g} s on): the selection again", flush=True)
-    model, tested, _ = search(win_c, every_candidate, est, val, noise, y_c_val, params, **options)
-    again = change_on_parts(rebased(model, win), groups, est, val, ds.t[win.idx[:, 0]], options["alpha"], options["min_gain"],
-                            options["progress"])
+    model, tested, _ = search(win_c, every_candidate, est, val, noise, y_c_val, win.params, **options)
+    again = change_on_parts(rebased(model, win), groups, est, val, t_from, options["alpha"], options["min_gain"], options["progress"])
     if again is None and located_again:
         return None
     if again is not None:
         change = again[0]
-        model = rebased(model, Windows(ds, params, window_s, lock_pitch, lock_yaw, schedule=schedule_of(change, n)))
+        model = rebased(model, win.with_schedule(schedule_of(change, n)))
     model, cov, dropped, cov_all = final_refit(model, np.arange(n), options["alpha"])
     # the values on each side as the final refit leaves them (the group's own factor before, the jump after it)
-    final, nominal = model.params().as_dict(), params.as_dict()
+    final, nominal = model.params().as_dict(), win.params.as_dict()
     jump = {nm: float(f[-1]) for nm, f in model.win0.schedule.items()}
     change = {**change, "in_model": True,
               "before": {nm: round(final[nm], 6) for nm in jump}, "after": {nm: round(final[nm] * j, 6) for nm, j in jump.items()},

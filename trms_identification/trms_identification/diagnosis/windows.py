@@ -73,6 +73,11 @@ class Windows:
         return Windows(self.ds, params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L,
                        schedule=self.schedule)
 
+    def with_schedule(self, schedule: dict[str, np.ndarray] | None) -> Windows:
+        """The same windows of the same record at the same parameters, moved per window by ``schedule``."""
+        return Windows(self.ds, self.params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L,
+                       schedule=schedule)
+
     def _rotor_of(self, values: tuple[float, ...]) -> np.ndarray:
         """(N, 3) rotor states of the record's own voltages for the rotor parameters ``values`` (ROTOR_KEYS
         order), computed once per value set: most trial parameter sets leave the rotors alone, and the
