@@ -72,7 +72,8 @@ def test_a_term_in_a_rotors_own_state_gives_way_to_that_rotors_thrust():
 
 #: Truth-plant cases of the missing-term kinds that CI runs (the truth drawn inside the test from kind and seed; the
 #: diagnosis sees the record only), and those it gets wrong today, with why.
-CASES = (("term_effect", 0), ("term_effect", 2), ("term_parameters", 1), ("outside", 2), ("term", 1), ("term_effect", 1))
+CASES = (("term_effect", 0), ("term_effect", 2), ("term_parameters", 1), ("outside", 2), ("term", 1), ("term_effect", 1),
+         ("term", 5), ("term_effect", 4))
 KNOWN_MISSES: dict[tuple[str, int], str] = {}
 
 

@@ -19,7 +19,7 @@ from .findings import Finding, effect_findings, group_findings, note_admission
 from .model import SelectedModel, axis, rebased
 from .selection import eliminate, final_refit, left, polish, readmit, search
 from .statistics import change_point, noise_level, paired_test
-from .terms import discover, imitated, replace_torque_effects
+from .terms import discover, imitated, replace_groups, replace_torque_effects
 from .windows import OUTPUTS, Windows, fits, rms
 
 __all__ = ["Verdict", "Diagnosis", "diagnose", "SECOND_PATH_NOISE", "SECOND_PATH_SHARE"]
@@ -201,9 +201,14 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 model = eliminate(extended, est, val, alpha, min_gain, noise)
             elif extended is not base:
                 model = extended
-        elif imitated(base):  # within the noise's reach, but a term may fit better than an effect that imitates it
+        elif imitated(base) or (base.groups and max(ratios.values()) > stop_factor):
+            # within the noise's reach, but a term may fit better than an effect that imitates it, or, where the
+            # error is above where selection stops, than a group selected before any term was searched (a pitch
+            # inertia had stood in for the beam's centrifugal torque)
             tested_terms = []
-            replaced = replace_torque_effects(base, est, val, alpha, tested_terms, progress)
+            replaced = replace_torque_effects(base, est, val, alpha, tested_terms, progress) if imitated(base) else base
+            if replaced.groups and max(ratios.values()) > stop_factor:
+                replaced = replace_groups(replaced, est, val, alpha, min_gain, tested_terms, progress)
             tested += [{**t, "path": path} for t in tested_terms]
             if replaced is not base:
                 model = replaced

@@ -285,8 +285,11 @@ def _in_place(model: SelectedModel, rest: SelectedModel, eq: str, replaces: str,
 
 #: Effects (by key) that a term of the library can imitate over a record, with the equation of that term: a cable that
 #: stiffens is a cable and a cubic term, not a stop; a constant pitch torque moves the beam as a pitch sensor offset
-#: does at small angles (``sin(psi + o)`` against ``sin(psi) + c / Mg``).
-TORQUE_EFFECTS = {"yaw_stopper:yaw": "yaw", "sensor_offset:pitch": "pitch"}
+#: does at small angles (``sin(psi + o)`` against ``sin(psi) + c / Mg``); a yaw torque in the pitch angle
+#: (``sin(psi)``: the beam's weight on a tilted yaw axis) runs with the main rotor's reaction torque, since the beam
+#: pitches with the main rotor's thrust (on the truth plant a ``sin(psi)`` term was taken for a cross coupling, and
+#: beside it the term's own fit went to twice its coefficient).
+TORQUE_EFFECTS = {"yaw_stopper:yaw": "yaw", "sensor_offset:pitch": "pitch", "cross_coupling:yaw": "yaw"}
 
 
 def imitated(model: SelectedModel) -> bool:
