@@ -220,7 +220,12 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         if progress:
             print(f"  {model.names} run away when refitted on every window: without the terms", flush=True)
         model, cov, dropped, cov_all = final_refit(before_terms, np.arange(w), alpha)
-    if change is None and parameters:
+    # a model that leaves every output within stop_factor times the noise leaves nothing a change could explain, as
+    # forward selection stops there; but a thrust drift may be a step it imitates
+    drift = any(s.cand.effect == "thrust_drift" for s in model.effects)
+    left_now = rms(win, model.y(val) if model.size else y_nom_val, val)
+    look = parameters and (drift or any(r > stop_factor * noise[o] for r, o in zip(left_now, OUTPUTS)))
+    if change is None and look:
         # a change the nominal model's error does not show by a jump: parameters fitted on parts, on top of the model
         # (a step named as a thrust drift: the change in the drift's place)
         reported, change = change_instead_of_drift(model, groups, est, val, t_from, alpha, min_gain, progress)
@@ -230,7 +235,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             model, cov, more, cov_all = final_refit(reported, np.arange(w), alpha)
             dropped += more
     on_nominal = False
-    if change is None and parameters and model.groups:
+    if change is None and look and model.groups:
         # a change the selected groups took in as a compromise of both parts (a gravity and a thrust between the two
         # beams): located on the nominal model; it stands only if it is located again on top of what the selection
         # with it in the model finds (a cause the nominal model lacks is no change)
