@@ -201,12 +201,12 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 model = eliminate(extended, est, val, alpha, min_gain, noise)
             elif extended is not base:
                 model = extended
-        elif imitated(base) or (base.groups and max(ratios.values()) > stop_factor):
+        elif (torque := imitated(base)) or (base.groups and max(ratios.values()) > stop_factor):
             # within the noise's reach, but a term may fit better than an effect that imitates it, or, where the
             # error is above where selection stops, than a group selected before any term was searched (a pitch
             # inertia had stood in for the beam's centrifugal torque)
             tested_terms = []
-            replaced = replace_torque_effects(base, est, val, alpha, tested_terms, progress) if imitated(base) else base
+            replaced = replace_torque_effects(base, est, val, alpha, tested_terms, progress) if torque else base
             if replaced.groups and max(ratios.values()) > stop_factor:
                 replaced = replace_groups(replaced, est, val, alpha, min_gain, tested_terms, progress)
             tested += [{**t, "path": path} for t in tested_terms]
@@ -223,8 +223,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     # a model that leaves every output within stop_factor times the noise leaves nothing a change could explain, as
     # forward selection stops there; but a thrust drift may be a step it imitates
     drift = any(s.cand.effect == "thrust_drift" for s in model.effects)
-    left_now = rms(win, model.y(val) if model.size else y_nom_val, val)
-    look = parameters and (drift or any(r > stop_factor * noise[o] for r, o in zip(left_now, OUTPUTS)))
+    look = parameters and (drift or left(model, win, val, noise, y_nom_val)[0] > stop_factor)
     if change is None and look:
         # a change the nominal model's error does not show by a jump: parameters fitted on parts, on top of the model
         # (a step named as a thrust drift: the change in the drift's place)
