@@ -348,9 +348,11 @@ def _replacement(model: SelectedModel, cost_w: np.ndarray, trial: SelectedModel,
 def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float,
               noise: dict[str, float] | None = None) -> SelectedModel:
     """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
-    well is taken out; the weakest first, until every one left is needed. With too few validation windows
-    for their test to pass whatever the data (four or fewer: p >= 0.0625), a term is needed when it passes
-    over both folds, the test it was accepted by (else every term but one would go). With the data's
+    well is taken out; the weakest first, until every one left is needed. Where a term changes too few
+    validation windows for their test to pass whatever the data (four or fewer: p >= 0.0625; a short record, or
+    a stop the beam met twice: the windows it does not act in tell nothing about it), it is needed when it passes
+    over both folds, the test it was accepted by (else every term but one would go); at half the level where
+    there are validation windows enough, as a second test of an item that has had its own. With the data's
     ``noise``, an item is needed on the share of the output that lags without it (:func:`lagging_output`), as
     forward selection accepted it."""
     too_few = 0.5 ** val.size >= alpha
@@ -371,12 +373,15 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                     po_m = mw.output_costs(y_m[None], val)[0]
                     rel = max(rel, float((po_m[lag] - po[lag]) / max(po[lag], 1e-12)))
             _, p_val = paired_test(d)
-            if too_few and not p_val < alpha and rel >= min_gain:
+            level = alpha
+            if 0.5 ** np.count_nonzero(d) >= alpha and not p_val < alpha and rel >= min_gain:  # too few windows changed
                 if on_val is None:
                     on_val = polish(model, val)
                 d_est = m.cost(est) - on_val.cost(est)
                 p_val = paired_test(np.r_[d, d_est])[1]
-            if not (p_val < alpha and rel >= min_gain) and (worst is None or rel < worst[0]):
+                # with validation windows enough, the item's own test has been had: the second one at half the level
+                level = alpha if too_few else alpha / 2
+            if not (p_val < level and rel >= min_gain) and (worst is None or rel < worst[0]):
                 worst = (rel, m)
         if worst is None:
             break
