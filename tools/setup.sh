@@ -56,10 +56,16 @@ VPY="$VENV/bin/python"
   || { echo "setup: FAILED at step 'venv': $VENV is not Python 3.11; remove it and run again" >&2; exit 1; }
 
 # --- 2. pinned dependencies -----------------------------------------------------------------------
+# uv (pinned, into .venv) installs the same pinned set as pip from its cache in seconds (pip took about a minute of
+# a fresh clone's set-up here); pip installs it where uv cannot be had or fails.
+REQS=(-r "$ROOT/requirements/ros-jazzy.txt" -r "$ROOT/requirements/python.txt" -c "$ROOT/requirements/constraints.txt")
 pip_install() {
-  "$VPY" -m pip install --disable-pip-version-check --no-input \
-    -r "$ROOT/requirements/ros-jazzy.txt" -r "$ROOT/requirements/python.txt" \
-    -c "$ROOT/requirements/constraints.txt"
+  if "$VPY" -m pip install --disable-pip-version-check --no-input -r "$ROOT/requirements/installer.txt" \
+      && "$VENV/bin/uv" pip install --python "$VPY" --index-strategy unsafe-best-match "${REQS[@]}"; then
+    return 0
+  fi
+  echo "uv could not install the set: pip installs it"
+  "$VPY" -m pip install --disable-pip-version-check --no-input "${REQS[@]}"
 }
 run_step dependencies "$(hash_of requirements)" pip_install
 
