@@ -9,6 +9,7 @@ together on every window (:func:`final_refit`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -23,8 +24,13 @@ from .model import Selected, SelectedModel, axis, with_candidate, with_joint_eff
 from .statistics import clustered_covariance, paired_test, wald_p
 from .windows import OUTPUTS, Windows, gain, rms
 
-__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "group_trial",
-           "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE"]
+__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "pair_trial", "group_trial",
+           "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE", "PAIR_GAIN"]
+
+#: A pair of groups (:func:`pair_trial`) is accepted only when it removes at least this share of the error it is judged
+#: on: two groups that together are the account leave little; a pair that takes a share of what no group has (a torque
+#: outside the library) is a compromise of both.
+PAIR_GAIN = 0.5
 
 #: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
 #: cost is at most this many times the model's: redundant groups still in it cost a little.
@@ -139,6 +145,21 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             if t.p_value < alpha:
                 break
         ok = [t for t in trials if t.passes(alpha, min_gain)]
+        if not ok and parameters and len(model.groups) + 2 <= max_groups:
+            # no single candidate passes: two groups of one axis that only explain the data together (a lighter beam
+            # with less gravity: either alone moves the equilibrium or the swing the wrong way), on the axes whose
+            # output is still above where selection stops (the rotors' groups with the output each moves)
+            above = {c for c, o in (("pitch", 0), ("main", 0), ("yaw", 1), ("tail", 1)) if ratios[o] > stop_factor}
+            singles = [t.cand for t in trials if isinstance(t.cand, ParameterGroup) and t.cand.channel in above]
+            pair = pair_trial(model, singles, est, val, alpha, min_gain, current_val_cost, current_po, lagging, _round + 1,
+                              tested, progress)
+            if pair is not None:
+                model = pair
+                current_val_cost = model.cost(val)
+                current_po = model.output_cost(val)
+                first = first or model.groups[-2].key
+                pool = [c for c in pool if c not in model.groups[-2:]]
+                continue
         if not ok:
             break
         best = max(ok, key=lambda t: t.relative_gain)
@@ -161,6 +182,45 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
         model = swap(model, [c for c in every_candidate if isinstance(c, ParameterGroup) or c.effect == "cross_coupling"],
                      est, val, alpha, min_gain, floor=win.noise_cost(val, noise))
     return model, tested, first
+
+
+def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
+               min_gain: float, cost: np.ndarray, po: np.ndarray, lagging: int | None, round_: int,
+               tested: list[dict[str, Any]], progress: bool) -> SelectedModel | None:
+    """The model with the best pair of same-axis groups fitted together on ``est`` that passes what a single
+    candidate passes (the paired test over the validation windows, a gain of the error of the model so far, or of
+    the output that lags), with a gain of at least :data:`PAIR_GAIN`, each group's factors beyond the detection
+    limit and significant on their own (Wald test); None where no pair does. ``cost``, ``po``: the model so far's
+    validation costs per window and per output. Each pair tried joins ``tested``."""
+    best = None
+    k = len(model.free)
+    for a, b in itertools.combinations(singles, 2):
+        if a.channel != b.channel:
+            continue
+        pair = ParameterGroup(f"{a.name}+{b.name}", a.channel, a.free + b.free)
+        trial, fit = with_candidate(model, pair, est)
+        own = fit.x[k:]
+        cov = covariance(fit, est.size)[k:, k:]
+        na = len(a.free)
+        beyond = all(np.max(np.abs(own[sl])) > PARAMETER_DETECTION_LOG and wald_p(own[sl], cov[sl, sl]) < alpha
+                     for sl in (slice(0, na), slice(na, None)))
+        cv = trial.cost(val)
+        d = cost - cv
+        rel = float(d.sum() / max(cost.sum(), 1e-12))
+        po_t = trial.output_cost(val)
+        g = gain(po, po_t) if lagging is None else max(gain(po, po_t), gain(po[lagging], po_t[lagging]))
+        p_val = paired_test(d)[1]
+        values = {n: float(model.win0.params.as_dict()[n] * math.exp(v)) for names, v in zip(pair.free, own) for n in names}
+        tested.append({"effect": "parameter", "channel": pair.channel, "group": pair.name, "pair": [a.name, b.name],
+                       "round": round_, "parameters": {n: round(v, 6) for n, v in values.items()},
+                       "relative_gain": round(rel, 4), "output_gain": round(g, 4), "p_value": p_val, "folds": 1})
+        if progress:
+            print(f"  round {round_}: pair {pair.name:30s} gain {100 * rel:6.1f} % (of an output {100 * g:5.1f} %)  p = {p_val:.2g}"
+                  f"{'' if beyond else '  (a factor within the detection limit or not significant)'}", flush=True)
+        if p_val < alpha and g >= max(min_gain, PAIR_GAIN) and beyond and (best is None or rel > best[0]):
+            trial.groups = [*(x for x in trial.groups if x is not pair), a, b]
+            best = (rel, trial)
+    return None if best is None else best[1]
 
 
 def group_trial(model: SelectedModel, cand: ParameterGroup, est: np.ndarray, params: ModelParams, alpha: float
