@@ -24,7 +24,7 @@ from .model import Selected, SelectedModel, axis, with_candidate, with_joint_eff
 from .statistics import clustered_covariance, paired_test, wald_p
 from .windows import OUTPUTS, Windows, gain, rms
 
-__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "pair_trial", "group_trial",
+__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "pair_trial", "group_trial", "judged_gain",
            "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE", "PAIR_GAIN"]
 
 #: A pair of groups (:func:`pair_trial`) is accepted only when it removes at least this share of the error it is judged
@@ -109,9 +109,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
             po = win.output_costs(yv[None], val)[0]
-            g = gain(current_po, po)
-            if lagging is not None:
-                g = max(g, gain(current_po[lagging], po[lagging]))
+            g = judged_gain(current_po, po, lagging)
             _, p_val = paired_test(d)
             record = {"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
                       **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
@@ -194,6 +192,7 @@ def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndar
     validation costs per window and per output. Each pair tried joins ``tested``."""
     best = None
     k = len(model.free)
+    nominal = model.win0.params.as_dict()
     for a, b in itertools.combinations(singles, 2):
         if a.channel != b.channel:
             continue
@@ -208,9 +207,9 @@ def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndar
         d = cost - cv
         rel = float(d.sum() / max(cost.sum(), 1e-12))
         po_t = trial.output_cost(val)
-        g = gain(po, po_t) if lagging is None else max(gain(po, po_t), gain(po[lagging], po_t[lagging]))
+        g = judged_gain(po, po_t, lagging)
         p_val = paired_test(d)[1]
-        values = {n: float(model.win0.params.as_dict()[n] * math.exp(v)) for names, v in zip(pair.free, own) for n in names}
+        values = {n: float(nominal[n] * math.exp(v)) for names, v in zip(pair.free, own) for n in names}
         tested.append({"effect": "parameter", "channel": pair.channel, "group": pair.name, "pair": [a.name, b.name],
                        "round": round_, "parameters": {n: round(v, 6) for n, v in values.items()},
                        "relative_gain": round(rel, 4), "output_gain": round(g, 4), "p_value": p_val, "folds": 1})
@@ -258,7 +257,7 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
             yt, tw = trial.y(val), trial.window()
             d = cost - tw.costs(yt[None], val)[0]
             po_t = tw.output_costs(yt[None], val)[0]
-            g = gain(po, po_t) if lag is None else max(gain(po, po_t), gain(po[lag], po_t[lag]))
+            g = judged_gain(po, po_t, lag)
             p_val = paired_test(d)[1]
             tested.append({"effect": "parameter", "channel": cand.channel, "group": cand.name, "round": round_ + 1,
                            "readmitted": True, "parameters": {k: round(v, 6) for k, v in p.items()},
@@ -280,6 +279,13 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
 #: near its own (a wrong yaw inertia beside a larger pitch cause); only the output that lags is judged so, not one
 #: near its noise, where a small share is chance or a neighbour's imitation.
 LAGGING_FACTOR = 5.0
+
+
+def judged_gain(before: np.ndarray, after: np.ndarray, lagging: int | None) -> float:
+    """What acceptance asks of a change from output costs ``before`` to ``after``: its :func:`gain`, or where an
+    output lags (``lagging``, from :func:`lagging_output`) the larger of that and the lagging output's own share."""
+    g = gain(before, after)
+    return g if lagging is None else max(g, gain(before[lagging], after[lagging]))
 
 
 def lagging_output(ratios: list[float]) -> int | None:
