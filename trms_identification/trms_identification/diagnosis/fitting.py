@@ -5,7 +5,11 @@ factors on the spec's parameters) and the effects' continuous parameters togethe
 
 from __future__ import annotations
 
+import collections
+import copy
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import optimize
@@ -16,7 +20,8 @@ from .candidates import PARAMETER_BOUND_LOG, Candidate
 from .statistics import clustered_covariance
 from .windows import Windows
 
-__all__ = ["RESIDUAL_CAP", "Fit", "fit_grid", "overrides", "residuals", "lsq", "covariance"]
+__all__ = ["RESIDUAL_CAP", "REMEMBERED_BYTES", "REMEMBERED_GRIDS", "Fit", "fit_grid", "overrides", "residuals", "lsq", "covariance",
+           "remembered", "exact", "effects_key", "candidate_key"]
 
 #: Largest residual size :func:`residuals` gives: squares summed over a record, and a finite-difference Jacobian's
 #: products (a column of a diverging trial over a step of 1e-4), stay far below the float range. A residual of an
@@ -24,8 +29,68 @@ __all__ = ["RESIDUAL_CAP", "Fit", "fit_grid", "overrides", "residuals", "lsq", "
 RESIDUAL_CAP = 1e8
 
 
+#: How much of one record's fits :func:`remembered` keeps, by kind: the least-squares fits (which hold their Jacobians)
+#: up to a size in bytes, the grid fits (their best values only) up to a count.
+REMEMBERED_BYTES = 256 * 2 ** 20
+REMEMBERED_GRIDS = 4096
+
+
+def exact(v: Any) -> Any:
+    """A hashable image of ``v`` that tells every two values apart that differ in a bit (floats by their hex form,
+    so 0.0 and -0.0 too; arrays by their type, shape and bytes; lists, tuples and dicts item by item)."""
+    if isinstance(v, float | np.floating):
+        return float(v).hex()
+    if isinstance(v, bool | int | str | type(None)):
+        return v
+    if isinstance(v, np.ndarray | np.generic):
+        a = np.asarray(v)
+        return ("array", a.dtype.str, a.shape, a.tobytes())
+    if isinstance(v, dict):
+        return ("dict", tuple((k, exact(x)) for k, x in v.items()))
+    if isinstance(v, list | tuple):
+        return ("seq", tuple(exact(x) for x in v))
+    raise TypeError(f"no exact key for {type(v).__name__}")
+
+
+def effects_key(effects: list[Effect]) -> tuple:
+    """The effects exactly (class and every parameter's value): part of a fit's key."""
+    return tuple((type(e).__name__, exact(e.parameters())) for e in effects)
+
+
+def candidate_key(cand: Candidate) -> tuple:
+    """A candidate exactly (its class, channel, grids and least values)."""
+    return (cand.cls.__name__, cand.channel, exact({n: np.asarray(g, float) for n, g in cand.grids.items()}), exact(cand.least))
+
+
+def remembered(win: Windows, key: tuple, compute: Callable[[], Any]) -> Any:
+    """``compute()`` (a fit of the kind ``key[0]``), or a copy of what it gave for the same ``key`` on a simulation of
+    the same record: the fits are deterministic (the same inputs give the same result to the last bit), so a
+    selection that comes back to a model it fitted before does not fit it again."""
+    kind = key[0]
+    memo = win.fits.setdefault(kind, collections.OrderedDict())
+    key = (win.key(), *key)
+    if key in memo:
+        memo.move_to_end(key)
+        return copy.deepcopy(memo[key])
+    result = compute()
+    memo[key] = copy.deepcopy(result)
+
+    def size(r: Any) -> int:
+        return sum(v.nbytes for v in vars(r).values() if isinstance(v, np.ndarray)) if isinstance(r, Fit) else 0
+
+    while len(memo) > 1 and (sum(size(r) for r in memo.values()) > REMEMBERED_BYTES if kind == "lsq" else len(memo) > REMEMBERED_GRIDS):
+        memo.popitem(last=False)
+    return result
+
+
 def fit_grid(win: Windows, cand: Candidate, base: list[Effect], est: np.ndarray) -> tuple[dict[str, float], float]:
     """Grid, then a finer grid around the best: the parameters minimising the estimation cost."""
+    est = np.asarray(est)
+    return remembered(win, ("grid", candidate_key(cand), effects_key(base), exact(est)),
+                      lambda: _fit_grid(win, cand, base, est))
+
+
+def _fit_grid(win: Windows, cand: Candidate, base: list[Effect], est: np.ndarray) -> tuple[dict[str, float], float]:
     names = list(cand.grids)
     grids = [cand.grids[n] for n in names]
     best_p, best_c = None, np.inf
@@ -84,7 +149,9 @@ def residuals(win: Windows, effects: list[Effect], windows: np.ndarray, over: di
     A model far off (a trial step of the least-squares fit to an unstable set) is held to :data:`RESIDUAL_CAP`
     in size, so that its sum of squares stays finite: the step is rejected all the same, without an overflow."""
     y = win.simulate(effects, p_count, windows, overrides=over)
-    r = ((y - win.y_win[windows][None]) / np.sqrt(win.energy)).reshape(p_count, -1)
+    r = ((y - win.measured(windows)[None]) / np.sqrt(win.energy)).reshape(p_count, -1)
+    if np.abs(r).max(initial=0.0) <= RESIDUAL_CAP:  # the usual case, decided in one pass (a NaN or inf goes on below)
+        return r
     huge = np.isfinite(r) & (np.abs(r) > RESIDUAL_CAP)
     return np.where(huge, np.sign(r) * RESIDUAL_CAP, r) if huge.any() else r
 
@@ -97,6 +164,14 @@ def lsq(win: Windows, effects: list[Effect], windows: np.ndarray, free: list[tup
     they are; whole-sample parameters stay where their grids put them: no gradient), minimising the
     windowed squared error by :func:`scipy.optimize.least_squares`; every Jacobian column comes from one
     batch simulation."""
+    windows = np.asarray(windows)
+    key = ("lsq", effects_key(effects), exact(windows), tuple(map(tuple, free)), None if x0 is None else exact(np.asarray(x0, float)),
+           exact(float(bound)), int(max_nfev), tuple((candidate_key(c), exact(p)) for c, p in slots))
+    return remembered(win, key, lambda: _lsq(win, effects, windows, free, x0, bound, max_nfev, slots))
+
+
+def _lsq(win: Windows, effects: list[Effect], windows: np.ndarray, free: list[tuple[str, ...]], x0: np.ndarray | None,
+         bound: float, max_nfev: int, slots: list[tuple[Candidate, dict[str, float]]]) -> Fit:
     base = win.params.as_dict()
     k = len(free)
     names = [[n for n in p if c.specs[n].continuous] for c, p in slots]

@@ -10,6 +10,7 @@ of the statistics.
 
 from __future__ import annotations
 
+import collections
 import functools
 import math
 from typing import Any
@@ -24,7 +25,7 @@ from trms_sim.errors import SimulationInputError
 from trms_sim.model import clip_voltage, coefficients, cross_gain
 from trms_sim.params import ModelParams
 
-__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain"]
+__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain", "distinct_inputs", "repeat_effect"]
 
 OUTPUTS = ("pitch", "yaw")
 #: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
@@ -60,23 +61,54 @@ class Windows:
         ref = self.y_win[:, :1, :]
         self.energy = np.sum((self.y_win - ref) ** 2, axis=(0, 1)) + 1e-12  # per output, for normalisation
         self.idx = idx
+        # what depends on the record and the windows alone, shared with every Windows derived by at() and
+        # with_schedule(): the rotor states per rotor parameter set, the measured windows per selection, the fits
         self._rotor_cache: dict[tuple[float, ...], np.ndarray] = {}
+        self._measured: dict[tuple[str, tuple[int, ...], bytes], np.ndarray] = {}
+        self.fits: dict[str, collections.OrderedDict[tuple, Any]] = {}  # fitting.py's results by kind and inputs
+        self._set_schedule(schedule)
+
+    def _set_schedule(self, schedule: dict[str, np.ndarray] | None) -> None:
         # a rig changed within the record: factors (W,) per window on parameters of the equations (not the rotors')
         self.schedule = {k: np.asarray(v, float) for k, v in (schedule or {}).items()}
         for k, v in self.schedule.items():
-            if k in ROTOR_KEYS or k not in params.as_dict() or v.shape != self.starts.shape:
+            if k in ROTOR_KEYS or k not in self.params.as_dict() or v.shape != self.starts.shape:
                 raise ValueError(f"schedule: {k!r} must be a parameter of the equations with one factor per window "
                                  f"({self.starts.size}), not {v.shape}")
 
+    def _derived(self, params: ModelParams, schedule: dict[str, np.ndarray] | None) -> Windows:
+        """The same windows of the same record at ``params`` and ``schedule``: the record's windows, rates and
+        caches shared, not computed again."""
+        new = object.__new__(Windows)
+        new.__dict__.update(self.__dict__)
+        new.params = params
+        new._set_schedule(schedule)
+        return new
+
     def at(self, params: ModelParams) -> Windows:
         """The same windows of the same record at other parameters."""
-        return Windows(self.ds, params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L,
-                       schedule=self.schedule)
+        return self._derived(params, self.schedule)
 
     def with_schedule(self, schedule: dict[str, np.ndarray] | None) -> Windows:
         """The same windows of the same record at the same parameters, moved per window by ``schedule``."""
-        return Windows(self.ds, self.params, 0.0, self.lock_pitch, self.lock_yaw, starts=self.starts, length=self.L,
-                       schedule=schedule)
+        return self._derived(self.params, schedule)
+
+    def key(self) -> tuple:
+        """What distinguishes this simulation from the others derived from the same record (its parameters and
+        schedule), exactly: with the other inputs, a key of :attr:`fits`."""
+        return (tuple(float(v).hex() for v in self.params.as_dict().values()), tuple((k, v.tobytes()) for k, v in self.schedule.items()))
+
+    def measured(self, windows: np.ndarray) -> np.ndarray:
+        """(Wsel, L, 2) the measured pitch and yaw of the windows ``windows`` (read-only, kept per selection)."""
+        w = np.asarray(windows)
+        key = (w.dtype.str, w.shape, w.tobytes())
+        y = self._measured.get(key)
+        if y is None:
+            if len(self._measured) > 16:
+                self._measured.clear()
+            y = self._measured[key] = self.y_win[windows]
+            y.flags.writeable = False
+        return y
 
     def _rotor_of(self, values: tuple[float, ...]) -> np.ndarray:
         """(N, 3) rotor states of the record's own voltages for the rotor parameters ``values`` (ROTOR_KEYS
@@ -110,7 +142,7 @@ class Windows:
                 dens[col].append(den)
             # x_cross follows tau_main through 1 / (Tp s + 1): exact for tau_main of the ZOH-driven rotor
             a, b = k1 / T11, T10 / T11
-            num, den = zoh((a / Tp,), tuple(np.polymul([1.0, b], [1.0, 1.0 / Tp])), dt)
+            num, den = zoh((a / Tp,), (1.0, b + 1.0 / Tp, b * (1.0 / Tp)), dt)  # (s + b)(s + 1/Tp), as np.polymul has it
             gains[2].append(a / b)
             nums[2].append(np.squeeze(num))
             dens[2].append(den)
@@ -125,10 +157,13 @@ class Windows:
         in_fx = [e for e in effects if type(e).input_stage is not Effect.input_stage]
         other = [e for e in effects if type(e).input_stage is Effect.input_stage]
         n = self.ds.t.size
-        if in_fx:
-            u_eff = np.broadcast_to(self.u, (p_count, n, 2))
-            for e in in_fx:
+        member = np.arange(p_count)  # member -> its row of u_eff
+        if in_fx:  # the voltages the rotors see: one row per distinct set of the input effects' parameters
+            distinct, member = distinct_inputs(in_fx, p_count)
+            u_eff = self.u[None] if member.size else np.broadcast_to(self.u, (p_count, n, 2))
+            for e in distinct:
                 u_eff = e.input_series(u_eff, self.ds.t)
+            member = member if member.size else np.arange(p_count)
         else:
             u_eff = np.broadcast_to(self.u, (p_count, n, 2))
         rotor_keys = set(ROTOR_KEYS) & set(overrides or {})
@@ -142,9 +177,10 @@ class Windows:
             else:
                 rotor = np.stack([self._rotor_of(r) for r in rows])
         elif rotor_keys:  # one rotor model per parameter value
-            rotor = self._rotor_rows(rows, u_eff)
-        else:
-            rotor = self.rotor_states(u_eff)  # (P, N, 3)
+            rotor = self._rotor_rows(rows, u_eff[member])
+        else:  # the record's rotor parameters: one rotor model per row of u_eff (member p's: row member[p])
+            rotor = self.rotor_states(u_eff)
+        rotor_row = member if in_fx and not rotor_keys else np.arange(p_count)
         offsets = np.zeros((p_count, 2))
         for e in other:
             if isinstance(e, SensorOffset):
@@ -156,7 +192,7 @@ class Windows:
         x0[..., 1] = self.rate["pitch"][s][None, :]
         x0[..., 2] = self.ds.y[s, 1][None, :] - offsets[:, 1:]
         x0[..., 3] = self.rate["yaw"][s][None, :]
-        x0[..., 4:] = rotor[:, s, :]
+        x0[..., 4:] = rotor[rotor_row[:, None], s[None, :], :]
         batch_fx = [repeat_effect(e, w) for e in other]
         for e in batch_fx:
             if isinstance(e, ThrustDrift):  # its time is the record's, not the window's
@@ -164,7 +200,7 @@ class Windows:
         b = p_count * w
         table = fastpath.effect_table(batch_fx, b) if batch_fx else None
         if batch_fx and table is None:  # an effect the compiled kernels do not know: the general batch simulation
-            return self._simulate_general(u_eff, x0, batch_fx, p_count, windows, overrides)
+            return self._simulate_general(u_eff[member], x0, batch_fx, p_count, windows, overrides)
         x0 = x0.reshape(b, 7)
         if self.lock_pitch:
             x0[:, 1] = 0.0
@@ -172,21 +208,23 @@ class Windows:
             x0[:, 3] = 0.0
         if not np.all(np.isfinite(x0)):
             raise SimulationInputError("x0 contains NaN or infinite values")
-        values = {k: np.full(p_count, v) for k, v in own.items()}
+        values: dict[str, Any] = dict(own)  # floats where every member has the record's value (the same arithmetic)
         for k, v in (overrides or {}).items():
             values[k] = np.broadcast_to(np.asarray(v, float), (p_count,))
         C = self._coefficients(values, other, p_count, windows)
         E = None if table is None or not np.any(table != fastpath.NEUTRAL_ROW) else table
         if in_fx:
-            U, row = u_eff, np.repeat(np.arange(p_count), w) if u_eff.shape[0] == p_count else np.zeros(b, np.int64)
+            U, row = u_eff, np.repeat(member, w)
         else:
             U, row = self.u[None], np.zeros(b, np.int64)
         y = fastpath.batch_windows(x0, U, row, np.tile(s, p_count), self.L, C, E, self.ds.dt)
-        pitch, yaw = y[..., 0], y[..., 1]
-        for e in batch_fx:
-            pitch, yaw = e.output_stage(pitch, yaw)
-        y = np.stack([pitch, yaw], axis=-1).reshape(p_count, w, self.L, 2)
-        return np.where(np.isfinite(y), y, 1e3)
+        if any(type(e).output_stage is not Effect.output_stage for e in batch_fx):  # a sensor's reading
+            pitch, yaw = y[..., 0], y[..., 1]
+            for e in batch_fx:
+                pitch, yaw = e.output_stage(pitch, yaw)
+            y = np.stack([pitch, yaw], axis=-1)
+        y = y.reshape(p_count, w, self.L, 2)
+        return y if math.isfinite(y.sum()) else np.where(np.isfinite(y), y, 1e3)  # (a sum: one pass where all is finite)
 
     def _coefficients(self, values: dict[str, np.ndarray], other: list[Effect], p_count: int, windows: np.ndarray) -> np.ndarray:
         """(P * Wsel, coefficients) the equations' coefficients of each member and window: the values (P,) of each
@@ -195,7 +233,10 @@ class Windows:
 
         def of(vals: dict[str, np.ndarray]) -> np.ndarray:
             c = coefficients(vals, lock_pitch=self.lock_pitch, lock_yaw=self.lock_yaw, cross_gain=gain)
-            return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (p_count,)) for v in c], axis=1)  # (P, K)
+            out = np.empty((p_count, len(c)))  # (P, K): each coefficient a float for every member, or one value per member
+            for j, v in enumerate(c):
+                out[:, j] = v
+            return out
 
         w = windows.size
         if not self.schedule:
@@ -228,7 +269,7 @@ class Windows:
 
     def costs(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
         """(P, Wsel) normalised squared error per window (pitch and yaw weighted by their energy)."""
-        e = y - self.y_win[windows][None]
+        e = y - self.measured(windows)[None]
         with np.errstate(over="ignore"):  # a run-away simulation: an infinite cost, no candidate
             return np.sum(e ** 2 / self.energy, axis=(2, 3))
 
@@ -239,7 +280,7 @@ class Windows:
 
     def output_costs(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
         """(P, 2) the normalised squared error of pitch and of yaw over the windows."""
-        e = y - self.y_win[windows][None]
+        e = y - self.measured(windows)[None]
         return np.sum(e ** 2 / self.energy, axis=(1, 2))
 
 
@@ -268,6 +309,28 @@ def zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.n
     return n, d
 
 
+def distinct_inputs(effects: list[Effect], p_count: int) -> tuple[list[Effect], np.ndarray]:
+    """Input effects carrying P members' parameters, as effects carrying each distinct set of them once, and the
+    row of each member (P,): members with the same parameters see the same voltages, computed once for them (the
+    same values, row by row). Effects whose parameters do not come one per member are returned as they are, with
+    no row map (an empty one)."""
+    columns: list[np.ndarray] = []
+    for e in effects:
+        for v in e.parameters().values():
+            if isinstance(v, list) and len(v) > 1:
+                if len(v) != p_count:  # (no row map: every member's voltages as the effects give them)
+                    return effects, np.zeros(0, np.int64)
+                columns.append(np.asarray(v, float))
+    if not columns:
+        return effects, np.zeros(p_count, np.int64)
+    _, first, member = np.unique(np.column_stack(columns), axis=0, return_index=True, return_inverse=True)
+
+    def pick(v: Any) -> Any:
+        return np.asarray(v, float)[first] if isinstance(v, list) and len(v) > 1 else v
+
+    return [type(e)(**{k: pick(v) for k, v in e.parameters().items()}) for e in effects], np.asarray(member, np.int64).reshape(-1)
+
+
 def repeat_effect(e: Effect, w: int) -> Effect:
     """The effect with each array parameter repeated over w windows (P values -> P*w batch members; a term's
     coefficients too)."""
@@ -281,7 +344,7 @@ def repeat_effect(e: Effect, w: int) -> Effect:
 
 def fits(win: Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:
     """Validation fit (MATLAB compare: 100 (1 - ||y - yhat|| / ||y - mean y||)) per output over the windows."""
-    meas = win.y_win[windows]
+    meas = win.measured(windows)
     out = {}
     for i, name in enumerate(OUTPUTS):
         num = np.linalg.norm(meas[..., i] - y[..., i])
@@ -292,7 +355,7 @@ def fits(win: Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:
 
 def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
     """RMS error of the simulated ``y`` against the measurement over ``windows``, per output (rad)."""
-    return [float(np.sqrt(np.mean((win.y_win[windows][..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
+    return [float(np.sqrt(np.mean((win.measured(windows)[..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
 
 
 def gain(before: np.ndarray, after: np.ndarray) -> float:
