@@ -6,7 +6,9 @@ The data: the simulator with a hidden dead zone on the main rotor, noise and qua
 excitation of both rotors. Ours: :func:`trms_identification.diagnosis.diagnose` (every window of every
 grid value in one batch simulation). Baseline, what a user would otherwise write: the same windows
 and grid simulated one at a time with :func:`trms_sim.simulate`; it is timed for one candidate's first
-grid (12 values) and compared with our batch evaluation of that same grid. Prints one JSON line.
+grid (12 values) and compared with our batch evaluation of that same grid. The record with the hidden term is
+diagnosed again with nothing remembered (``fitting.remembered`` off: every fit asked again is fitted again), the
+same findings asserted, and the ratio printed. Prints one JSON line.
 
     .venv/bin/python benchmarks/bench_diagnose.py
 """
@@ -25,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "trms_identificatio
 from hidden_effects import DT, NOISE_RAD, QUANTUM_RAD
 
 from trms_identification.datasets import Dataset, from_columns
-from trms_identification.diagnosis import candidates, diagnose, parameter_groups
+from trms_identification.diagnosis import candidates, diagnose, fitting, parameter_groups
 from trms_identification.diagnosis.windows import Windows
 from trms_sim import default_params, simulate
 from trms_sim.effects import DeadZone
@@ -64,6 +66,15 @@ def main() -> None:
     d_term = diagnose(ds_term)
     t_term = time.perf_counter() - start
     searched = sum(1 for t in d_term.tested if t["effect"] == "term")
+    # the same diagnosis with nothing remembered (every fit the selection asks again fitted again): what the same code
+    # costs without fitting.remembered, and the check that remembering changes no finding
+    kept = fitting.REMEMBERED_BYTES, fitting.REMEMBERED_GRIDS
+    fitting.REMEMBERED_BYTES, fitting.REMEMBERED_GRIDS = 0, 0
+    start = time.perf_counter()
+    d_plain = diagnose(ds_term)
+    t_plain = time.perf_counter() - start
+    fitting.REMEMBERED_BYTES, fitting.REMEMBERED_GRIDS = kept
+    assert [(f.effect, f.channel, f.parameters) for f in d_plain.findings] == [(f.effect, f.channel, f.parameters) for f in d_term.findings]
     win = Windows(ds, default_params(), 5.0, False, False)
     est = np.arange(0, win.starts.size, 2)
     cand = next(c for c in candidates(ds) if c.key == "dead_zone:main")
@@ -90,6 +101,7 @@ def main() -> None:
                       "findings": [(f.effect, f.channel, f.parameters) for f in d.findings],
                       "findings_effects_only": [(f.effect, f.channel, f.parameters) for f in d_fx.findings],
                       "with_a_hidden_term_s": round(t_term, 2), "required_with_terms_s": 15, "terms_tested": searched,
+                      "with_a_hidden_term_nothing_remembered_s": round(t_plain, 2), "remembered_ratio": round(t_plain / t_term, 2),
                       "findings_with_a_hidden_term": [(f.effect, f.channel, f.parameters) for f in d_term.findings],
                       "candidates": len(candidates(ds)) + len(parameter_groups(ds, default_params())),
                       "one_grid_batched_s": round(t_batch, 3),

@@ -341,6 +341,56 @@ def test_a_batch_row_is_the_simulation_alone_bit_for_bit():
     assert fit.x.size == 0 and fit.effect_values == [{"delay_s": 0.1}] and fit.cost > 0
 
 
+def test_members_that_share_an_input_effect_are_each_the_member_alone_bit_for_bit():
+    """Members of a batch with the same input effects' parameters are given one row of voltages between them
+    (windows.distinct_inputs): each member's residuals must be those of the member simulated alone, with the
+    rotor parameters fixed and varied across the batch, and with repeated and distinct values in any order."""
+    from trms_sim.effects import Backlash, InputDelay
+    from trms_sim.params import default_params
+
+    case = make_case(4, "open_loop", 60.0)
+    win = Windows(case.data, default_params(), 5.0, False, False)
+    windows = np.arange(len(win.starts))
+    base = default_params().as_dict()
+    width = np.array([0.1, 0.12, 0.1, 0.12, 0.1])
+    delay = np.array([0.05, 0.05, 0.05, 0.03, 0.05])
+    for free in ([("Mg",)], [("Mg",), ("T11",)]):
+        X = np.linspace(-0.02, 0.03, 5 * len(free)).reshape(5, len(free))
+        batch = residuals(win, [Backlash("main", width), InputDelay("tail", delay)], windows, overrides(base, free, X), 5)
+        for i in range(5):
+            alone = residuals(win, [Backlash("main", width[i:i + 1]), InputDelay("tail", delay[i:i + 1])], windows,
+                              overrides(base, free, X[i:i + 1]), 1)[0]
+            assert np.array_equal(alone, batch[i])
+
+
+def test_a_fit_asked_again_is_remembered_exactly_and_given_as_a_copy(monkeypatch):
+    """A least-squares or grid fit asked again with the same inputs on the same record is not simulated again and
+    is the same to the last bit; one input differing by a bit is a new fit; what a caller changes in a result does
+    not change what is remembered."""
+    from trms_identification.diagnosis.fitting import exact, fit_grid
+    from trms_sim import fastpath
+    from trms_sim.params import default_params
+
+    assert exact(0.0) != exact(-0.0) and exact(np.array([1.0, 2.0])) != exact(np.array([[1.0, 2.0]]))
+    case = make_case(4, "open_loop", 60.0)
+    win = Windows(case.data, default_params(), 5.0, False, False)
+    windows = np.arange(len(win.starts))
+    calls = []
+    kernel = fastpath.batch_windows
+    monkeypatch.setattr(fastpath, "batch_windows", lambda *a, **k: calls.append(1) or kernel(*a, **k))
+    first = lsq(win, [], windows, [("Mg",)])
+    n, x = len(calls), first.x.copy()
+    first.x[0] += 1.0  # a caller's change
+    again = lsq(win.at(default_params()), [], windows, [("Mg",)])  # a Windows derived from the same record
+    assert len(calls) == n and np.array_equal(again.x, x) and np.array_equal(again.jac, first.jac) and again.cost == first.cost
+    moved = lsq(win, [], windows, [("Mg",)], x0=np.array([np.nextafter(0.0, 1.0)]))
+    assert len(calls) > n and moved.x.shape == (1,)
+    dead = next(c for c in candidates(case.data) if c.key == "dead_zone:main")
+    grid = fit_grid(win, dead, [], windows)
+    n = len(calls)
+    assert fit_grid(win, dead, [], windows) == grid and len(calls) == n
+
+
 @pytest.mark.slow
 def test_the_windows_signed_rank_test_gives_scipys_p_values():
     """Thirteen windows or fewer with a tie or a zero: the p-value is counted over every sign assignment in

@@ -78,7 +78,7 @@ def remembered(win: Windows, key: tuple, compute: Callable[[], Any]) -> Any:
     def size(r: Any) -> int:
         return sum(v.nbytes for v in vars(r).values() if isinstance(v, np.ndarray)) if isinstance(r, Fit) else 0
 
-    while len(memo) > 1 and (sum(size(r) for r in memo.values()) > REMEMBERED_BYTES if kind == "lsq" else len(memo) > REMEMBERED_GRIDS):
+    while memo and (sum(size(r) for r in memo.values()) > REMEMBERED_BYTES if kind == "lsq" else len(memo) > REMEMBERED_GRIDS):
         memo.popitem(last=False)
     return result
 
