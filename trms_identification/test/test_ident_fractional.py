@@ -33,6 +33,18 @@ def _oustaloup_plant(K, a, alpha, delay, u, sub=10):
 def test_weights_are_the_signed_binomials():
     assert np.allclose(gl_weights(0.7, 6), [(-1) ** j * binom(0.7, j) for j in range(6)])
     assert np.allclose(gl_weights(1.0, 4), [1, -1, 0, 0])
+    assert gl_weights(0.7, 0).size == 0 and np.array_equal(gl_weights(0.7, 1), [1.0])
+
+
+def test_weights_are_the_recursion_sample_by_sample_bit_for_bit():
+    """The weights as a running product must be the recursion w_j = w_(j-1) (1 - (alpha + 1) / j) taken one
+    sample at a time, to the last bit: the identified models (and every figure of the reports) rest on them."""
+    rng = np.random.default_rng(3)
+    for alpha in [*rng.uniform(0.0, 2.0, 40), 0.0, 1.0, 2.0]:
+        w = [1.0]
+        for j in range(1, 1500):
+            w.append(w[-1] * (1.0 - (alpha + 1.0) / j))
+        assert np.array_equal(gl_weights(alpha, 1500), w)
 
 
 def test_order_one_without_delay_is_the_first_order_lag():

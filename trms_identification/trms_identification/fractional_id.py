@@ -29,11 +29,12 @@ __all__ = ["FractionalModel", "gl_weights", "simulate_fractional", "fit_fraction
 
 
 def gl_weights(alpha: float, n: int) -> np.ndarray:
-    """Grunwald-Letnikov weights ``w_j = (-1)^j binom(alpha, j)``, j = 0..n-1."""
+    """Grunwald-Letnikov weights ``w_j = (-1)^j binom(alpha, j)``, j = 0..n-1, by the recursion
+    ``w_j = w_(j-1) (1 - (alpha + 1) / j)`` (a running product: the same multiplications in the same order as the loop)."""
     w = np.empty(n)
-    w[0] = 1.0
-    for j in range(1, n):
-        w[j] = w[j - 1] * (1.0 - (alpha + 1.0) / j)
+    if n:
+        w[0] = 1.0
+        np.multiply.accumulate(1.0 - (alpha + 1.0) / np.arange(1, n, dtype=float), out=w[1:])
     return w
 
 
