@@ -54,12 +54,17 @@ def exact(v: Any) -> Any:
 
 def effects_key(effects: list[Effect]) -> tuple:
     """The effects exactly (class and every parameter's value): part of a fit's key."""
-    return tuple((type(e).__name__, exact(e.parameters())) for e in effects)
+    return tuple((_class_key(type(e)), exact(e.parameters())) for e in effects)
 
 
 def candidate_key(cand: Candidate) -> tuple:
     """A candidate exactly (its class, channel, grids and least values)."""
-    return (cand.cls.__name__, cand.channel, exact({n: np.asarray(g, float) for n, g in cand.grids.items()}), exact(cand.least))
+    return (_class_key(cand.cls), cand.channel, exact({n: np.asarray(g, float) for n, g in cand.grids.items()}), exact(cand.least))
+
+
+def _class_key(cls: type) -> str:
+    """A class by its module and qualified name (two effect classes of one name in two modules are two classes)."""
+    return f"{cls.__module__}.{cls.__qualname__}"
 
 
 def remembered(win: Windows, key: tuple, compute: Callable[[], Any]) -> Any:
