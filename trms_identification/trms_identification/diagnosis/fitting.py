@@ -21,7 +21,7 @@ from .statistics import clustered_covariance
 from .windows import Windows
 
 __all__ = ["RESIDUAL_CAP", "REMEMBERED_BYTES", "REMEMBERED_GRIDS", "Fit", "fit_grid", "overrides", "residuals", "lsq", "covariance",
-           "remembered", "exact", "effects_key", "candidate_key"]
+           "Remembered", "remembered", "exact", "effects_key", "candidate_key"]
 
 #: Largest residual size :func:`residuals` gives: squares summed over a record, and a finite-difference Jacobian's
 #: products (a column of a diverging trial over a step of 1e-4), stay far below the float range. A residual of an
@@ -67,24 +67,31 @@ def _class_key(cls: type) -> str:
     return f"{cls.__module__}.{cls.__qualname__}"
 
 
+@dataclass
+class Remembered:
+    """One kind of fit of one record (``Windows.fits[kind]``): each result by its key with its size in bytes, the one
+    asked for least recently first, and the sizes' sum."""
+
+    results: collections.OrderedDict[tuple, tuple[Any, int]] = field(default_factory=collections.OrderedDict)
+    nbytes: int = 0
+
+
 def remembered(win: Windows, key: tuple, compute: Callable[[], Any]) -> Any:
     """``compute()`` (a fit of the kind ``key[0]``), or a copy of what it gave for the same ``key`` on a simulation of
     the same record: the fits are deterministic (the same inputs give the same result to the last bit), so a
     selection that comes back to a model it fitted before does not fit it again."""
     kind = key[0]
-    memo = win.fits.setdefault(kind, collections.OrderedDict())
+    memo = win.fits.setdefault(kind, Remembered())
     key = (win.key(), *key)
-    if key in memo:
-        memo.move_to_end(key)
-        return copy.deepcopy(memo[key])
+    if key in memo.results:
+        memo.results.move_to_end(key)
+        return copy.deepcopy(memo.results[key][0])
     result = compute()
-    memo[key] = copy.deepcopy(result)
-
-    def size(r: Any) -> int:
-        return sum(v.nbytes for v in vars(r).values() if isinstance(v, np.ndarray)) if isinstance(r, Fit) else 0
-
-    while memo and (sum(size(r) for r in memo.values()) > REMEMBERED_BYTES if kind == "lsq" else len(memo) > REMEMBERED_GRIDS):
-        memo.popitem(last=False)
+    size = sum(v.nbytes for v in vars(result).values() if isinstance(v, np.ndarray)) if isinstance(result, Fit) else 0
+    memo.results[key] = (copy.deepcopy(result), size)
+    memo.nbytes += size
+    while memo.results and (memo.nbytes > REMEMBERED_BYTES if kind == "lsq" else len(memo.results) > REMEMBERED_GRIDS):
+        memo.nbytes -= memo.results.popitem(last=False)[1][1]
     return result
 
 

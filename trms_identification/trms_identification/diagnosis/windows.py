@@ -10,7 +10,6 @@ of the statistics.
 
 from __future__ import annotations
 
-import collections
 import functools
 import math
 from typing import Any
@@ -65,7 +64,7 @@ class Windows:
         # with_schedule(): the rotor states per rotor parameter set, the measured windows per selection, the fits
         self._rotor_cache: dict[tuple[float, ...], np.ndarray] = {}
         self._measured: dict[tuple[str, tuple[int, ...], bytes], np.ndarray] = {}
-        self.fits: dict[str, collections.OrderedDict[tuple, Any]] = {}  # fitting.py's results by kind and inputs
+        self.fits: dict[str, Any] = {}  # fitting.py's results by kind and inputs (fitting.Remembered)
         self._set_schedule(schedule)
 
     def _set_schedule(self, schedule: dict[str, np.ndarray] | None) -> None:
@@ -159,11 +158,11 @@ class Windows:
         n = self.ds.t.size
         member = np.arange(p_count)  # member -> its row of u_eff
         if in_fx:  # the voltages the rotors see: one row per distinct set of the input effects' parameters
-            distinct, member = distinct_inputs(in_fx, p_count)
-            u_eff = self.u[None] if member.size else np.broadcast_to(self.u, (p_count, n, 2))
+            distinct, rows_of = distinct_inputs(in_fx, p_count)
+            u_eff = self.u[None] if rows_of is not None else np.broadcast_to(self.u, (p_count, n, 2))
             for e in distinct:
                 u_eff = e.input_series(u_eff, self.ds.t)
-            member = member if member.size else np.arange(p_count)
+            member = member if rows_of is None else rows_of
         else:
             u_eff = np.broadcast_to(self.u, (p_count, n, 2))
         rotor_keys = set(ROTOR_KEYS) & set(overrides or {})
@@ -309,17 +308,17 @@ def zoh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[np.n
     return n, d
 
 
-def distinct_inputs(effects: list[Effect], p_count: int) -> tuple[list[Effect], np.ndarray]:
+def distinct_inputs(effects: list[Effect], p_count: int) -> tuple[list[Effect], np.ndarray | None]:
     """Input effects carrying P members' parameters, as effects carrying each distinct set of them once, and the
     row of each member (P,): members with the same parameters see the same voltages, computed once for them (the
     same values, row by row). Effects whose parameters do not come one per member are returned as they are, with
-    no row map (an empty one)."""
+    no row map (None)."""
     columns: list[np.ndarray] = []
     for e in effects:
         for v in e.parameters().values():
             if isinstance(v, list) and len(v) > 1:
-                if len(v) != p_count:  # (no row map: every member's voltages as the effects give them)
-                    return effects, np.zeros(0, np.int64)
+                if len(v) != p_count:  # no row map: every member's voltages as the effects give them
+                    return effects, None
                 columns.append(np.asarray(v, float))
     if not columns:
         return effects, np.zeros(p_count, np.int64)
@@ -355,7 +354,8 @@ def fits(win: Windows, y: np.ndarray, windows: np.ndarray) -> dict[str, float]:
 
 def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
     """RMS error of the simulated ``y`` against the measurement over ``windows``, per output (rad)."""
-    return [float(np.sqrt(np.mean((win.measured(windows)[..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
+    meas = win.measured(windows)
+    return [float(np.sqrt(np.mean((meas[..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
 
 
 def gain(before: np.ndarray, after: np.ndarray) -> float:
