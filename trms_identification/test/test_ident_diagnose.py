@@ -15,8 +15,8 @@ from trms_identification.diagnosis.cli import main
 from trms_identification.diagnosis.findings import note_admission
 from trms_identification.diagnosis.fitting import RESIDUAL_CAP, lsq, overrides, residuals
 from trms_identification.diagnosis.report import parameters_text
-from trms_identification.diagnosis.statistics import paired_test
-from trms_identification.diagnosis.windows import Windows, zoh
+from trms_identification.diagnosis.statistics import noise_level, paired_test
+from trms_identification.diagnosis.windows import ABOVE_NOISE_MIN, Windows, gain, zoh
 from trms_sim import simulate
 from trms_sim.effects import build_effects
 from trms_sim.params import load_config
@@ -410,6 +410,36 @@ def test_the_windows_signed_rank_test_gives_scipys_p_values():
         assert paired_test(d) == (float(ref.statistic), float(ref.pvalue)), d
         counted += bool(np.any(d == 0) or np.unique(np.abs(d[d != 0])).size < np.count_nonzero(d))
     assert counted >= 40  # most draws take the counted path (ties or zeros), the rest SciPy's own
+
+
+@pytest.mark.parametrize("counts", [2048, 4096])
+def test_the_noise_of_an_encoders_record_is_not_counted_in_encoder_steps(counts):
+    """An encoder's record (white noise, then rounding to its step q, now and then a sample that repeats the one
+    before): the noise the residuals see is sqrt(sigma^2 + q^2 / 12). The median of the second differences is a
+    whole number of steps there, and an estimate from it came in steps of 0.93 mrad (1.4826 q / sqrt(6) at 4096
+    counts a turn); the estimate must follow sigma within a few per cent instead."""
+    rng = np.random.default_rng(counts)
+    q = 2 * np.pi / counts
+    t = np.arange(0.0, 120.0, 0.01)
+    motion = 0.3 * np.sin(0.7 * t) + 0.1 * np.sin(2.3 * t + 1.0)
+    ratios = []
+    for sigma in np.linspace(0.001, 0.006, 11):
+        y = q * np.floor((motion + rng.normal(0.0, sigma, t.size)) / q + 0.5)
+        late = np.flatnonzero(rng.random(t.size) < 0.003)
+        y[late[late > 0]] = y[late[late > 0] - 1]
+        ratios.append(noise_level(y) / np.hypot(sigma, q / np.sqrt(12.0)))
+    assert 0.95 < min(ratios) and max(ratios) < 1.05, np.round(ratios, 3)
+
+
+def test_a_change_is_judged_by_the_share_of_the_error_above_the_noise_it_removes():
+    """With the cost the noise alone gives each output, a change's gain is its share of what a model can still
+    explain (never counted on less than ABOVE_NOISE_MIN of the error); without, its share of the whole error."""
+    before, after, floor = np.array([4.0, 1.0]), np.array([3.0, 1.0]), np.array([1.5, 0.5])
+    assert gain(before, after) == pytest.approx(1.0 / 5.0)
+    assert gain(before, after, floor) == pytest.approx(1.0 / 3.0)
+    assert gain(before, after, np.array([4.0, 1.0])) == pytest.approx(1.0 / (ABOVE_NOISE_MIN * 5.0))  # at the noise
+    per_window = np.array([[2.0, 0.5], [3.0, 0.5]])  # (windows, outputs): summed over the windows first
+    assert gain(per_window, per_window * 0.5, floor) == pytest.approx(3.0 / 4.0)
 
 
 def test_a_schedule_moves_the_parameters_of_its_windows_only():

@@ -50,8 +50,9 @@ def test_a_rig_changed_during_the_record_changes_there():
 #: beam at 46 s of a 90 s closed-loop record (its gravity and inertia up together) beside a pitch inertia 7 % high
 #: throughout, found once the change is in the model; 24: a tail dead zone and a yaw stop in closed loop, the stop
 #: changing two validation windows only once a yaw friction beside it went (kept by the test over both folds); 22:
-#: gravity 15 % and the pitch inertia 10 % low in 90 s of closed loop, which neither group explains alone (the pair).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 22, 24, 31)
+#: gravity 15 % and the pitch inertia 10 % low in 90 s of closed loop, which neither group explains alone (the pair);
+#: 27: a yaw inertia 6 % low beside a main thrust drift, 8 % of the whole error and 11 % of what is above the noise.
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 22, 24, 27, 31)
 KNOWN_MISSES: dict[int, str] = {
     2: "a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable: the "
        "drift is missed (a pitch term in tau1 fitted for it gives way to the main thrust group, which the rest then "

@@ -22,7 +22,7 @@ from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
 from .fitting import covariance, fit_grid
 from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without, without_all
 from .statistics import clustered_covariance, paired_test, wald_p
-from .windows import OUTPUTS, Windows, gain, rms
+from .windows import ABOVE_NOISE_MIN, OUTPUTS, Windows, gain, rms
 
 __all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "pair_trial", "group_trial", "judged_gain",
            "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE", "PAIR_GAIN"]
@@ -71,6 +71,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     tested: list[dict[str, Any]] = []
     current_val_cost = cost_nom_val
     current_po = win.output_costs(y_nom_val[None], val)[0]
+    floor = win.noise_costs(val, noise)
     for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
@@ -109,7 +110,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             d = current_val_cost - cv
             rel = float(d.sum() / max(current_val_cost.sum(), 1e-12))
             po = win.output_costs(yv[None], val)[0]
-            g = judged_gain(current_po, po, lagging)
+            g = judged_gain(current_po, po, lagging, floor)
             _, p_val = paired_test(d)
             record = {"effect": cand.effect, "channel": cand.channel, "round": _round + 1,
                       **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}),
@@ -150,7 +151,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             above = {c for c, o in (("pitch", 0), ("main", 0), ("yaw", 1), ("tail", 1)) if ratios[o] > stop_factor}
             singles = [t.cand for t in trials if isinstance(t.cand, ParameterGroup) and t.cand.channel in above]
             pair = pair_trial(model, singles, est, val, alpha, min_gain, current_val_cost, current_po, lagging, _round + 1,
-                              tested, progress)
+                              tested, progress, floor)
             if pair is not None:
                 model = pair
                 current_val_cost = model.cost(val)
@@ -184,7 +185,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
 
 def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
                min_gain: float, cost: np.ndarray, po: np.ndarray, lagging: int | None, round_: int,
-               tested: list[dict[str, Any]], progress: bool) -> SelectedModel | None:
+               tested: list[dict[str, Any]], progress: bool, floor: np.ndarray | None = None) -> SelectedModel | None:
     """The model with the best pair of same-axis groups fitted together on ``est`` that passes what a single
     candidate passes (the paired test over the validation windows, a gain of the error of the model so far, or of
     the output that lags), with a gain of at least :data:`PAIR_GAIN`, each group's factors beyond the detection
@@ -207,7 +208,7 @@ def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndar
         d = cost - cv
         rel = float(d.sum() / max(cost.sum(), 1e-12))
         po_t = trial.output_cost(val)
-        g = judged_gain(po, po_t, lagging)
+        g = judged_gain(po, po_t, lagging, floor)
         p_val = paired_test(d)[1]
         values = {n: float(nominal[n] * math.exp(v)) for names, v in zip(pair.free, own) for n in names}
         tested.append({"effect": "parameter", "channel": pair.channel, "group": pair.name, "pair": [a.name, b.name],
@@ -257,7 +258,7 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
             yt, tw = trial.y(val), trial.window()
             d = cost - tw.costs(yt[None], val)[0]
             po_t = tw.output_costs(yt[None], val)[0]
-            g = judged_gain(po, po_t, lag)
+            g = judged_gain(po, po_t, lag, mw.noise_costs(val, noise))
             p_val = paired_test(d)[1]
             tested.append({"effect": "parameter", "channel": cand.channel, "group": cand.name, "round": round_ + 1,
                            "readmitted": True, "parameters": {k: round(v, 6) for k, v in p.items()},
@@ -273,6 +274,11 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
     return model
 
 
+#: Acceptance judges a change by the share of the error above the noise it removes (:func:`windows.gain` with a floor):
+#: what is left to explain, not the noise, which no model removes. A yaw inertia 6 % low beside a main thrust drift
+#: removed 8 % of the total and 11 % of the error above the noise (truth-plant seed 27).
+ABOVE_NOISE = True
+
 #: An output whose validation error is still this many times its noise while the other's is at most half as far
 #: (in noise units) lags behind: a candidate may then be accepted on that output's share of the error alone. The
 #: energy normalisation of the cost makes a yaw left far above its noise a small share of the total beside a pitch
@@ -281,10 +287,11 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
 LAGGING_FACTOR = 5.0
 
 
-def judged_gain(before: np.ndarray, after: np.ndarray, lagging: int | None) -> float:
-    """What acceptance asks of a change from output costs ``before`` to ``after``: its :func:`gain`, or where an
-    output lags (``lagging``, from :func:`lagging_output`) the larger of that and the lagging output's own share."""
-    g = gain(before, after)
+def judged_gain(before: np.ndarray, after: np.ndarray, lagging: int | None, floor: np.ndarray | None = None) -> float:
+    """What acceptance asks of a change from output costs ``before`` to ``after``: its :func:`gain` (of the error
+    above the noise, with ``floor`` the cost the noise alone gives each output), or where an output lags
+    (``lagging``, from :func:`lagging_output`) the larger of that and the lagging output's own share."""
+    g = gain(before, after, floor if ABOVE_NOISE else None)
     return g if lagging is None else max(g, gain(before[lagging], after[lagging]))
 
 
@@ -422,6 +429,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
     ``noise``, an item is needed on the share of the output that lags without it (:func:`lagging_output`), as
     forward selection accepted it."""
     too_few = 0.5 ** val.size >= alpha
+    floor = model.win0.noise_cost(val, noise) if noise is not None else 0.0
     while model.size > 1:
         cost = model.cost(val)
         po = model.output_cost(val) if noise is not None else None
@@ -433,6 +441,8 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
             mw = m.window()
             d = mw.costs(y_m[None], val)[0] - cost
             rel = float(d.sum() / max(cost.sum(), 1e-12))
+            if noise is not None and ABOVE_NOISE:  # of the error above the noise the model with it leaves
+                rel = float(d.sum() / max(float(cost.sum()) - floor, ABOVE_NOISE_MIN * float(cost.sum()), 1e-12))
             if noise is not None:
                 lag = lagging_output([r / noise[o] for r, o in zip(rms(mw, y_m, val), OUTPUTS)])
                 if lag is not None:

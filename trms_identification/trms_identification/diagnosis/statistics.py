@@ -15,7 +15,7 @@ from scipy import stats
 
 from .windows import OUTPUTS
 
-__all__ = ["NOISE_FLOOR_RAD", "CHANGE_COST_RATIO", "CHANGE_MIN_WINDOWS", "noise_level", "paired_test", "signed_rank_exact",
+__all__ = ["NOISE_FLOOR_RAD", "CHANGE_COST_RATIO", "CHANGE_MIN_WINDOWS", "NOISE_CLIP", "noise_level", "paired_test", "signed_rank_exact",
            "clustered_covariance", "wald_p", "ci95", "change_point"]
 
 NOISE_FLOOR_RAD = 1e-4
@@ -24,12 +24,26 @@ NOISE_FLOOR_RAD = 1e-4
 #: (what a diagnosis of that side alone needs: three to estimate, three to validate).
 CHANGE_COST_RATIO = 5.0
 CHANGE_MIN_WINDOWS = 6
+#: The second differences within this many of their own standard deviations count towards the noise
+#: (:func:`noise_level`), and at most this many fixed-point steps find it.
+NOISE_CLIP = 3.0
+NOISE_ITERATIONS = 30
+_CLIPPED_VARIANCE = 1.0 - 2.0 * NOISE_CLIP * stats.norm.pdf(NOISE_CLIP) / (2.0 * stats.norm.cdf(NOISE_CLIP) - 1.0)
 
 
 def noise_level(y: np.ndarray) -> float:
     """Standard deviation (rad) of the measurement noise on y: white noise from the second differences
     (robustly), and at least the encoder's quantisation noise q / sqrt(12) (q: the smallest step seen)
     and :data:`NOISE_FLOOR_RAD` (resampled or filtered records hide their noise).
+
+    The second differences' spread is their root mean square within :data:`NOISE_CLIP` of itself (a
+    late sample, a rotor reversal, a yaw stop's impact fall outside), scaled by the normal distribution's
+    variance within that clip, found by a fixed-point iteration from their median absolute deviation. The
+    median alone is no estimate on an encoder's record: its second differences are whole multiples of
+    the encoder's step, so their median is one too, and the noise came out in steps of
+    1.4826 q / sqrt(6) (0.93 mrad at 4096 counts a turn), 0.69-1.25 times the noise on the truth plant's
+    records (5-95 %); the clipped mean of squares is not quantised (0.99-1.02). It measures the noise as
+    the residuals see it: the sensor's noise with the encoder's rounding, sqrt(sigma^2 + q^2 / 12).
 
     Examples
     --------
@@ -39,7 +53,20 @@ def noise_level(y: np.ndarray) -> float:
     0.002
     """
     d2 = np.diff(y, 2)
-    white = 1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0)
+    d = d2 - np.median(d2)
+    spread = 1.4826 * float(np.median(np.abs(d)))
+    if spread <= 0.0:
+        spread = float(np.std(d))
+    for _ in range(NOISE_ITERATIONS):
+        inside = d[np.abs(d) <= NOISE_CLIP * spread]
+        if inside.size == 0:
+            break
+        new = math.sqrt(float(np.mean(inside * inside)) / _CLIPPED_VARIANCE)
+        done = abs(new - spread) <= 1e-9 * spread
+        spread = new
+        if done:
+            break
+    white = spread / math.sqrt(6.0)
     steps = np.abs(np.diff(y))
     steps = steps[steps > 1e-12]
     quantum = float(np.min(steps)) if steps.size else 0.0

@@ -274,8 +274,12 @@ class Windows:
 
     def noise_cost(self, windows: np.ndarray, noise: dict[str, float]) -> float:
         """The cost white measurement noise of ``noise`` (rad per output) alone gives over ``windows``."""
+        return float(self.noise_costs(windows, noise).sum())
+
+    def noise_costs(self, windows: np.ndarray, noise: dict[str, float]) -> np.ndarray:
+        """(2,) the cost white measurement noise of ``noise`` (rad per output) alone gives each output over ``windows``."""
         n = windows.size * self.L
-        return float(sum(n * noise[o] ** 2 / self.energy[i] for i, o in enumerate(OUTPUTS)))
+        return np.array([n * noise[o] ** 2 / self.energy[i] for i, o in enumerate(OUTPUTS)])
 
     def output_costs(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
         """(P, 2) the normalised squared error of pitch and of yaw over the windows."""
@@ -358,12 +362,25 @@ def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
     return [float(np.sqrt(np.mean((meas[..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
 
 
-def gain(before: np.ndarray, after: np.ndarray) -> float:
+def gain(before: np.ndarray, after: np.ndarray, floor: np.ndarray | None = None) -> float:
     """How much a change lowers the error, from the windows' costs of both outputs (``before``, ``after``: (W, 2)
     or (2,) after summing the windows): the share of the total error it removes. (Taking instead the larger of that
     and one output's share let a change in yaw that moves much pass on a small total: tried on the hidden-cause
-    suites, it named an extra tail delay and yaw cable beside a main backlash and missed a pitch parameter.)"""
+    suites, it named an extra tail delay and yaw cable beside a main backlash and missed a pitch parameter.)
+    With ``floor`` (2,), the cost the data's noise alone gives each output (:meth:`Windows.noise_costs`), the
+    share of the error above the noise, what a model can still explain; that above-noise part counted as at
+    least :data:`ABOVE_NOISE_MIN` of the error, so that an account at its noise is not judged by what is chance."""
     b, a = np.asarray(before, float), np.asarray(after, float)
     if b.ndim == 2:
         b, a = b.sum(axis=0), a.sum(axis=0)
-    return float((b.sum() - a.sum()) / max(b.sum(), 1e-12))
+    total = float(b.sum())
+    if floor is not None:
+        total = max(float(np.sum(b - floor)), ABOVE_NOISE_MIN * total)
+    return float((b.sum() - a.sum()) / max(total, 1e-12))
+
+
+#: The least share of the error that :func:`gain` counts as above the noise: a gain is at most 1 / 0.6 times its
+#: share of the whole error. With a quarter, an account near its noise took a yaw group for a tail delay's remainder
+#: (the hidden-cause suite ``noisy`` 152: 5 % of the whole error was 16 % of what was above the noise); a yaw inertia
+#: 6 % low beside a main thrust drift needs 1.4 times (truth-plant seed 27).
+ABOVE_NOISE_MIN = 0.6
