@@ -22,7 +22,7 @@ from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
 from .fitting import covariance, fit_grid
 from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without, without_all
 from .statistics import clustered_covariance, paired_test, wald_p
-from .windows import ABOVE_NOISE_MIN, OUTPUTS, Windows, gain, rms
+from .windows import OUTPUTS, Windows, explainable, gain, rms
 
 __all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "pair_trial", "group_trial", "judged_gain",
            "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE", "PAIR_GAIN"]
@@ -251,6 +251,7 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
             break
         lag = lagging_output(ratios)
         cost, po = mw.costs(y[None], val)[0], mw.output_costs(y[None], val)[0]
+        floor = mw.noise_costs(val, noise)
         taken = {g.key for g in model.groups}
         best = None
         for cand in (g for g in groups if g.key not in taken):
@@ -258,7 +259,7 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
             yt, tw = trial.y(val), trial.window()
             d = cost - tw.costs(yt[None], val)[0]
             po_t = tw.output_costs(yt[None], val)[0]
-            g = judged_gain(po, po_t, lag, mw.noise_costs(val, noise))
+            g = judged_gain(po, po_t, lag, floor)
             p_val = paired_test(d)[1]
             tested.append({"effect": "parameter", "channel": cand.channel, "group": cand.name, "round": round_ + 1,
                            "readmitted": True, "parameters": {k: round(v, 6) for k, v in p.items()},
@@ -442,7 +443,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
             d = mw.costs(y_m[None], val)[0] - cost
             rel = float(d.sum() / max(cost.sum(), 1e-12))
             if noise is not None and ABOVE_NOISE:  # of the error above the noise the model with it leaves
-                rel = float(d.sum() / max(float(cost.sum()) - floor, ABOVE_NOISE_MIN * float(cost.sum()), 1e-12))
+                rel = float(d.sum() / max(explainable(float(cost.sum()), float(cost.sum()) - floor), 1e-12))
             if noise is not None:
                 lag = lagging_output([r / noise[o] for r, o in zip(rms(mw, y_m, val), OUTPUTS)])
                 if lag is not None:

@@ -24,7 +24,8 @@ from trms_sim.errors import SimulationInputError
 from trms_sim.model import clip_voltage, coefficients, cross_gain
 from trms_sim.params import ModelParams
 
-__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain", "distinct_inputs", "repeat_effect"]
+__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain", "explainable", "ABOVE_NOISE_MIN", "distinct_inputs",
+           "repeat_effect"]
 
 OUTPUTS = ("pitch", "yaw")
 #: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
@@ -362,6 +363,19 @@ def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
     return [float(np.sqrt(np.mean((meas[..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
 
 
+#: The least share of the error that :func:`gain` counts as above the noise: a gain is at most 1 / 0.6 times its
+#: share of the whole error. With a quarter, an account near its noise took a yaw group for a tail delay's remainder
+#: (the hidden-cause suite ``noisy`` 152: 5 % of the whole error was 16 % of what was above the noise); a yaw inertia
+#: 6 % low beside a main thrust drift needs 1.4 times (truth-plant seed 27).
+ABOVE_NOISE_MIN = 0.6
+
+
+def explainable(total: float, above: float) -> float:
+    """What of an error ``total`` a model can still explain: the part ``above`` the noise, counted as at least
+    :data:`ABOVE_NOISE_MIN` of the error (the one place of that rule: :func:`gain`, backward elimination)."""
+    return max(above, ABOVE_NOISE_MIN * total)
+
+
 def gain(before: np.ndarray, after: np.ndarray, floor: np.ndarray | None = None) -> float:
     """How much a change lowers the error, from the windows' costs of both outputs (``before``, ``after``: (W, 2)
     or (2,) after summing the windows): the share of the total error it removes. (Taking instead the larger of that
@@ -375,12 +389,5 @@ def gain(before: np.ndarray, after: np.ndarray, floor: np.ndarray | None = None)
         b, a = b.sum(axis=0), a.sum(axis=0)
     total = float(b.sum())
     if floor is not None:
-        total = max(float(np.sum(b - floor)), ABOVE_NOISE_MIN * total)
+        total = explainable(total, float(np.sum(b - floor)))
     return float((b.sum() - a.sum()) / max(total, 1e-12))
-
-
-#: The least share of the error that :func:`gain` counts as above the noise: a gain is at most 1 / 0.6 times its
-#: share of the whole error. With a quarter, an account near its noise took a yaw group for a tail delay's remainder
-#: (the hidden-cause suite ``noisy`` 152: 5 % of the whole error was 16 % of what was above the noise); a yaw inertia
-#: 6 % low beside a main thrust drift needs 1.4 times (truth-plant seed 27).
-ABOVE_NOISE_MIN = 0.6
