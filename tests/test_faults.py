@@ -17,8 +17,10 @@ def test_the_pitch_loop_holds_through_a_lossy_link_and_counts_the_loss(tmp_path,
 
 def test_a_killed_controller_leaves_the_rotor_at_0_volt_within_the_command_timeout(tmp_path, domain_id):
     r = controller_killed(tmp_path / "controller", at_s=2.0, domain_id=domain_id)
-    # command_timeout_s = 0.5 s; the time is taken at this test's client (DDS delivery and its own spin included)
-    assert r["simulator_kept_running"] and 0.4 <= r["time_to_0V_s"] <= 1.25
+    # command_timeout_s = 0.5 s; the time is the simulator's own stamp of its first 0 V state, taken against the
+    # kill on this host's system clock (the client's arrival time, which a loaded machine stretches, is reported beside)
+    assert r["simulator_kept_running"] and 0.4 <= r["time_to_0V_s"] <= 1.25, r
+    assert r["seen_by_client_after_s"] >= r["time_to_0V_s"] - 0.05, r
 
 
 def test_a_link_too_slow_for_the_loop_is_caught(tmp_path, domain_id):

@@ -50,7 +50,8 @@ SETPOINT = 0.2
 
 
 class _Client:
-    """A node of the study on the run's domain, recording the plant's states (wall time of arrival, pitch, u_main)."""
+    """A node of the study on the run's domain, recording the plant's states (monotonic time of arrival, pitch,
+    u_main, the simulator's stamp in system time s)."""
 
     def __init__(self, domain: int) -> None:
         import rclpy
@@ -64,9 +65,12 @@ class _Client:
         self.node = rclpy.create_node("trms_fault_study", context=self.ctx)
         self.executor = LeanExecutor(context=self.ctx)
         self.executor.add_node(self.node)
-        self.rows: list[tuple[float, float, float]] = []
+        self.rows: list[tuple[float, float, float, float]] = []
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(PlantState, "trms/state", lambda m: self.rows.append((time.monotonic(), m.pitch, m.u_main)), qos)
+        self.node.create_subscription(
+            PlantState, "trms/state",
+            lambda m: self.rows.append((time.monotonic(), m.pitch, m.u_main,
+                                        m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)), qos)
         # the pitch controller's word on the link: (wall time, loop delay s, delay margin s, warning, resting)
         self.status: list[tuple[float, float, float, str, bool]] = []
         self.node.create_subscription(
@@ -215,15 +219,19 @@ def controller_killed(folder: Path, at_s: float = 6.0, domain_id: int | None = N
         client.spin(60.0, until=lambda: len(client.rows) > 10 and abs(client.rows[-1][2]) > 0.05)
         client.spin(at_s)
         graph.procs["pitch"].kill()
-        killed = time.monotonic()
+        killed, killed_wall = time.monotonic(), time.time()
         client.spin(10.0, until=lambda: client.rows[-1][0] > killed and client.rows[-1][2] == 0.0)
-        zero = next((t for t, _, u in client.rows if t > killed and u == 0.0), float("nan")) - killed
+        # the simulator's own stamp of its first 0 V state (system time, this host): what the rotor saw, without
+        # the time this client took to receive it, which a loaded machine can stretch to seconds
+        first = next(((t, stamp) for t, _, u, stamp in client.rows if t > killed and u == 0.0), None)
+        zero = first[1] - killed_wall if first else float("nan")
+        arrival = first[0] - killed if first else float("nan")
         alive = graph.procs["simulator"].poll() is None
     finally:
         graph.stop()
         client.close()
     return {"fault": "controller killed mid-run (SIGKILL), simulator in real time", "injected": f"at {at_s:g} s",
-            "time_to_0V_s": zero, "simulator_kept_running": alive}
+            "time_to_0V_s": zero, "seen_by_client_after_s": arrival, "simulator_kept_running": alive}
 
 
 def recorder_1khz(folder: Path, seconds: float = 60.0, domain_id: int | None = None) -> dict[str, Any]:
@@ -291,6 +299,8 @@ def format_table(rows: list[dict[str, Any]]) -> str:
         elif "time_to_0V_s" in r:
             tail = (f", simulator kept running: {r['simulator_kept_running']}" if "simulator_kept_running" in r
                     else " (the emulator's watchdog)")
+            if "seen_by_client_after_s" in r:  # the simulator's own stamp; the client's arrival beside it
+                tail = f" (the simulator's stamp; seen by the study's client after {r['seen_by_client_after_s']:.2f} s)" + tail
             did = f"rotors at 0 V after {r['time_to_0V_s']:.2f} s" + tail
             lost = "-"
         else:
