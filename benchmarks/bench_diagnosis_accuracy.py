@@ -6,7 +6,9 @@ nominal parameters, two to five parameter groups off by 5-30 %, parameters and a
 during the record; 90-600 s, 1-6 mrad of noise, open and closed loop. The diagnosis sees only each record.
 Printed: a confusion table per cause (named right, on another channel, missed; named where none is
 hidden), the share of records with every cause right and nothing false, effect parameters within 25 %,
-verdicts, dishonest ``explained`` verdicts, and the time per case. The baseline a user would otherwise
+verdicts, dishonest ``explained`` verdicts, the time per case, and each cause not named right with its trace in
+the record (``truth_plant.trace``: how far the truth plant's windows move with it and without it, in units of
+the noise), which tells a miss the record shows from one it does not. The baseline a user would otherwise
 have is the nominal model itself: its validation error beside the extended model's.
 
     .venv/bin/python benchmarks/bench_diagnosis_accuracy.py --cases 240 --jobs 2 --out accuracy.jsonl
@@ -47,7 +49,16 @@ def run_case(seed: int, kind: str | None = None) -> dict:
                findings=[[f.effect, f.channel, f.group, {k: v["value"] for k, v in f.parameters.items()}] for f in d.findings],
                nominal_rms=d.rms_nominal_rad, extended_rms=d.rms_extended_rad, noise=d.noise_rad,
                change=d.change)
+    # what each cause not named right makes of the record at best (truth_plant.trace): a miss of a cause that
+    # leaves no trace above the noise is one no diagnosis of this record can be asked to avoid
+    out["traces"] = {key: truth_plant.trace(case, tuple(key.split(":", 1))) for key, how in out["causes"].items() if how != "right"}
     return out
+
+
+def trace_class(t: dict) -> str:
+    """A missed cause by its trace: above the noise in no window, in one or two, or in more."""
+    w = max(t["windows"].values())
+    return "no window" if w == 0 else "1-2 windows" if w <= 2 else "3+ windows"
 
 
 def summary(rows: list[dict]) -> str:
@@ -76,6 +87,17 @@ def summary(rows: list[dict]) -> str:
               f"by kind: {by_kind}",
               f"verdicts: {dict(verdicts)}; explained above 5x the noise: {sum(not r['honest'] for r in rows)}",
               f"time per case: median {t[len(t) // 2]:.1f} s, max {t[-1]:.1f} s, total {sum(t):.0f} s" if t else ""]
+    if all("traces" in r for r in rows):
+        misses = [(r["seed"], key, tr) for r in rows for key, tr in r["traces"].items()]
+        by = Counter(trace_class(tr) for _, _, tr in misses)
+        lines.append(f"causes not named right, by their trace above the noise (truth_plant.trace, {len(misses)}): "
+                     + ", ".join(f"{c} {by[c]}" for c in ("no window", "1-2 windows", "3+ windows")))
+        lines += [f"  seed {seed:3d} {key:24s} rms/noise {tr['rms_noise']['pitch']:7.2f} pitch {tr['rms_noise']['yaw']:8.2f} yaw; "
+                  f"windows above the noise {max(tr['windows'].values())}/{tr['n_windows']}" for seed, key, tr in sorted(misses)]
+        clear = sum(not r["right"] and not r["false"] and r["change_ok"] and (r["honest"] or r["kind"] != "outside") and r["traces"]
+                    and all(trace_class(tr) == "no window" for tr in r["traces"].values()) for r in rows)
+        lines.append(f"records wrong only by causes without a trace above the noise: {clear}; "
+                     f"right counting those as right: {right + clear}/{n} ({100 * (right + clear) / max(n, 1):.0f} %)")
     return "\n".join(lines)
 
 

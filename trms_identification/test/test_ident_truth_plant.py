@@ -43,6 +43,28 @@ def test_a_rig_changed_during_the_record_changes_there():
     assert np.array_equal(changed.y[before], plain.y[before]) and np.max(np.abs(changed.y[after] - plain.y[after])) > 0.05
 
 
+def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
+    """The benchmark's measure of what a record shows of a cause (truth_plant.trace): the true rig's windowed replay
+    is the record's own states, a stop the beam never reaches leaves none, a weaker main rotor one in every window
+    on the pitch."""
+    stop = truth_plant.TruthEffect("yaw_stopper", "yaw", {"limit_rad": 8.0, "contact_stiffness": 20.0, "contact_damping": 0.8})
+    rig = truth_plant.Rig(factors={"a1": 0.8, "b1": 0.8}, effects=[stop])
+    exp = truth_plant.Experiment("closed_loop", 60.0, 0.002, 4)
+    data, states = truth_plant.record(rig, exp)
+    case = truth_plant.Case(4, "mixed", rig, exp, data, states)
+    n_win = 500
+    starts = np.arange(0, states.shape[0] - n_win + 1, n_win)
+    y = np.zeros((starts.size, n_win, 2))
+    truth_plant._replay(*truth_plant._rows(rig), np.ascontiguousarray(data.u, dtype=float), states, starts, n_win, y)
+    at = starts[:, None] + np.arange(n_win)[None, :]
+    assert np.array_equal(y[..., 0], states[at, 0]) and np.array_equal(y[..., 1], states[at, 2])
+    assert np.max(np.abs(states[:, 2])) < 8.0  # the stop is never met
+    unmet = truth_plant.trace(case, ("yaw_stopper", "yaw"))
+    assert unmet["rms_noise"] == {"pitch": 0.0, "yaw": 0.0} and unmet["windows"] == {"pitch": 0, "yaw": 0}, unmet
+    weak = truth_plant.trace(case, ("parameter", "main"))
+    assert weak["windows"]["pitch"] == weak["n_windows"] == 12 and weak["rms_noise"]["pitch"] > 10.0, weak
+
+
 #: Seeds of the benchmark's cases that CI runs (benchmarks/bench_diagnosis_accuracy.py draws the same cases), and the
 #: ones the diagnosis gets wrong today, with why. 0: a yaw friction that a yaw stop takes in until a term replaces the
 #: stop; 4: a heavier beam from 72 s on, which a thrust drift imitates; 14: a stiffening cable and a yaw friction
@@ -51,13 +73,12 @@ def test_a_rig_changed_during_the_record_changes_there():
 #: throughout, found once the change is in the model; 24: a tail dead zone and a yaw stop in closed loop, the stop
 #: changing two validation windows only once a yaw friction beside it went (kept by the test over both folds); 22:
 #: gravity 15 % and the pitch inertia 10 % low in 90 s of closed loop, which neither group explains alone (the pair);
-#: 27: a yaw inertia 6 % low beside a main thrust drift, 8 % of the whole error and 11 % of what is above the noise.
+#: 27: a yaw inertia 6 % low beside a main thrust drift, 8 % of the whole error and 11 % of what is above the noise;
+#: 2: a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable, the drift
+#: hidden in selection by the cable's gyroscopic echo on the pitch until the cable's cube came in as a phi^3 term,
+#: then tried again beside it (selection.readmit with effects).
 SUBSET = (0, 2, 3, 4, 6, 11, 14, 22, 24, 27, 31)
-KNOWN_MISSES: dict[int, str] = {
-    2: "a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable: the "
-       "drift is missed (a pitch term in tau1 fitted for it gives way to the main thrust group, which the rest then "
-       "explains as well); the cable's cubic part comes out right as a phi^3 term",
-}
+KNOWN_MISSES: dict[int, str] = {}
 
 
 def _cases():

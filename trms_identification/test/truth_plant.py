@@ -317,18 +317,37 @@ def _run(P0, P1, E, U, ctrl, sp, closed, noise, late, quantum, x_out, y_out, u_o
 
 
 
+@numba.njit(cache=True)
+def _replay(P0, P1, E, cmd, x_true, starts, n_win, y_out):  # pragma: no cover - compiled
+    """The plant's angles (offsets included, no noise) in windows of ``n_win`` samples, each started from the true
+    state at ``starts`` and driven by the record's commands ``cmd`` (n, 2)."""
+    x = np.zeros(7)
+    pl = np.zeros(2)
+    k = np.zeros((6, 7))
+    tmp = np.zeros(7)
+    h = DT / SUBSTEPS
+    for w in range(starts.size):
+        s0 = starts[w]
+        for i in range(7):
+            x[i] = x_true[s0, i]
+        pl[0] = x[4]
+        pl[1] = x[5]
+        for j in range(n_win):
+            kk = s0 + j
+            y_out[w, j, 0] = x[0] + E[E_OFF_PITCH]
+            y_out[w, j, 1] = x[2] + E[E_OFF_YAW]
+            t = kk * DT
+            P = P0 if t < E[E_CHANGE_AT] else P1
+            for s in range(SUBSTEPS):
+                _step(x, pl, t + s * h, h, cmd[:kk + 1], DT, P, E, _C, _A, _B, k, tmp)
+
+
 # ------------------------------------------------------------------------------------------ records
 def record(rig: Rig, exp: Experiment) -> tuple[Dataset, np.ndarray]:
     """Take the record of ``exp`` on ``rig``: the dataset the diagnosis sees, and the true states (n, 7)."""
     rng = np.random.default_rng(exp.seed)
     n = round(exp.duration_s / DT)
-    p0 = {k: v * rig.factors.get(k, 1.0) for k, v in NOMINAL.items()}
-    p1 = {k: v * rig.change.get(k, 1.0) for k, v in p0.items()}
-    E = neutral_effects()
-    for e in rig.effects:
-        _apply(E, e)
-    if rig.change_at_s is not None:
-        E[E_CHANGE_AT] = rig.change_at_s
+    P0, P1, E = _rows(rig)
     closed = exp.excitation == "closed_loop"
     U = np.zeros((n, 2))
     sp = np.zeros((n, 2))
@@ -358,7 +377,7 @@ def record(rig: Rig, exp: Experiment) -> tuple[Dataset, np.ndarray]:
     x = np.zeros((n, 7))
     y = np.zeros((n, 2))
     u = np.zeros((n, 2))
-    _run(_row(p0), _row(p1), E, U, ctrl, sp, closed, noise, late, exp.quantum_rad, x, y, u)
+    _run(P0, P1, E, U, ctrl, sp, closed, noise, late, exp.quantum_rad, x, y, u)
     t = DT * np.arange(n)
     cols = {"t": t, "u_main": u[:, 0], "u_tail": u[:, 1], "pitch": y[:, 0], "yaw": y[:, 1]}
     if exp.rates:  # the rig's own estimate: differences through a 20 ms first-order filter
@@ -372,6 +391,18 @@ def record(rig: Rig, exp: Experiment) -> tuple[Dataset, np.ndarray]:
                 r[j] = acc
             cols[name] = r
     return from_columns(f"truth plant {exp.excitation} seed {exp.seed}", cols), x
+
+
+def _rows(rig: Rig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled plant's parameter rows before and after the rig's change, and its effect row."""
+    p0 = {k: v * rig.factors.get(k, 1.0) for k, v in NOMINAL.items()}
+    p1 = {k: v * rig.change.get(k, 1.0) for k, v in p0.items()}
+    E = neutral_effects()
+    for e in rig.effects:
+        _apply(E, e)
+    if rig.change_at_s is not None:
+        E[E_CHANGE_AT] = rig.change_at_s
+    return _row(p0), _row(p1), E
 
 
 def _has(rig: Rig, name: str) -> bool:
@@ -582,6 +613,43 @@ def draw_case(seed: int, kind: str | None = None, *, duration_s: float | None = 
         if np.max(np.abs(states[:, 0])) < PITCH_RANGE_RAD:
             break
     return Case(seed, kind, rig, exp, data, states)
+
+
+# ------------------------------------------------------------------------------------------ traces
+TRACE_WINDOW_S = 5.0
+
+
+def without(rig: Rig, key: tuple[str, str]) -> Rig:
+    """The rig with one cause of :meth:`Rig.keys` taken away: the effect, or every wrong group of that channel."""
+    name, channel = key
+    if name == "parameter":
+        drop = {n for g, (ch, names) in GROUPS.items() if ch == channel for n in names}
+        return Rig({k: v for k, v in rig.factors.items() if k not in drop}, list(rig.effects), rig.change_at_s, dict(rig.change))
+    return Rig(dict(rig.factors), [e for e in rig.effects if (e.name, e.channel) != key], rig.change_at_s, dict(rig.change))
+
+
+def trace(case: Case, key: tuple[str, str], window_s: float = TRACE_WINDOW_S) -> dict[str, Any]:
+    """How much of the record one cause makes, at best: the truth plant run in windows of ``window_s`` from the
+    true states with the record's commands, with the cause and without it (:func:`without`), no noise. Per output
+    (pitch, yaw): the difference's root mean square over the record in units of the noise (``rms_noise``), and the
+    windows where it is above the noise (``windows``, of ``n_windows``). A cause that leaves no trace above the
+    noise is one no diagnosis of this record can be asked to name; the benchmark reports it beside its misses."""
+    n = case.states.shape[0]
+    n_win = round(window_s / DT)
+    starts = np.arange(0, n - n_win + 1, n_win, dtype=np.int64)
+    cmd = np.ascontiguousarray(case.data.u, dtype=float)
+    ys = []
+    for rig in (case.rig, without(case.rig, key)):
+        P0, P1, E = _rows(rig)
+        y = np.zeros((starts.size, n_win, 2))
+        _replay(P0, P1, E, cmd, case.states, starts, n_win, y)
+        ys.append(y)
+    d = ys[0] - ys[1]
+    per_window = np.sqrt(np.mean(d ** 2, axis=1)) / case.experiment.noise_rad  # (windows, 2)
+    whole = np.sqrt(np.mean(d ** 2, axis=(0, 1))) / case.experiment.noise_rad
+    return {"rms_noise": {o: round(float(whole[i]), 3) for i, o in enumerate(("pitch", "yaw"))},
+            "windows": {o: int(np.sum(per_window[:, i] > 1.0)) for i, o in enumerate(("pitch", "yaw"))},
+            "n_windows": int(starts.size)}
 
 
 # ------------------------------------------------------------------------------------------ judging

@@ -36,6 +36,11 @@ Verdict = Literal["explained", "partly_explained", "none", "unexplained", "not_i
 SECOND_PATH_NOISE = 1.5
 SECOND_PATH_SHARE = 0.03
 
+#: After a term has changed an axis's account, the effects of that axis are tried again beside its groups
+#: (:func:`selection.readmit`): one that selection judged beside what the term now explains was hidden there (a main
+#: thrust drift beside a cable that stiffens, truth-plant seed 2).
+READMIT_EFFECTS = True
+
 
 @dataclass
 class Diagnosis:
@@ -192,11 +197,13 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 changed = {axis(i) for i in extended.items if i not in base.items}
                 changed |= {axis(i) for i in base.items if i not in extended.items}
                 again = [g for g in groups if axis(g) in changed or "both" in changed]
+                again_effects = ([c for c in every_candidate if not isinstance(c, ParameterGroup)
+                                  and (axis(c) in changed or "both" in changed)] if READMIT_EFFECTS else [])
                 if parameters and again and len(extended.groups) < max_groups:
                     tested_again: list[dict[str, Any]] = []
                     extended = readmit(extended, again, est, val, noise, params, alpha=alpha, min_gain=min_gain,
                                        max_groups=max_groups, stop_factor=stop_factor, tested=tested_again,
-                                       progress=progress)
+                                       progress=progress, effects=again_effects, max_effects=max_effects)
                     tested += [{**t, "path": path} for t in tested_again]
                 model = eliminate(extended, est, val, alpha, min_gain, noise)
             elif extended is not base:

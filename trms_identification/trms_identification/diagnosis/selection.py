@@ -236,12 +236,16 @@ def group_trial(model: SelectedModel, cand: ParameterGroup, est: np.ndarray, par
 
 def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
             params: ModelParams, *, alpha: float, min_gain: float, max_groups: int, stop_factor: float,
-            tested: list[dict[str, Any]], progress: bool) -> SelectedModel:
-    """Forward selection again over the parameter groups left out, on a model that has changed after selection (a
-    term in place of an effect): a group an effect had taken in (the damping of a yaw stop for a yaw friction
-    higher) is tried again, round by round, the best that passes the validation test accepted, while the model
-    leaves the error above ``stop_factor`` times the noise (as forward selection stops)."""
-    for round_ in range(max_groups - len(model.groups)):
+            tested: list[dict[str, Any]], progress: bool, effects: list[Candidate] = (), max_effects: int = 0
+            ) -> SelectedModel:
+    """Forward selection again over the parameter groups and ``effects`` left out, on a model that has changed after
+    selection (a term in place of an effect): a group an effect had taken in (the damping of a yaw stop for a yaw
+    friction higher) is tried again, and an effect that what the term now explains had hidden (a main thrust drift
+    beside a cable that stiffens: before the cube of the yaw was in, its gyroscopic echo on the pitch was larger than
+    the drift's trace), round by round, the best that passes the validation test accepted, while the model leaves the
+    error above ``stop_factor`` times the noise (as forward selection stops), up to ``max_groups`` groups and
+    ``max_effects`` effects (terms not counted)."""
+    for round_ in range(max_groups + max_effects):
         y, mw = model.y(val), model.window()
         ratios = [r / noise[o] for r, o in zip(rms(mw, y, val), OUTPUTS)]
         if progress:
@@ -252,26 +256,47 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
         lag = lagging_output(ratios)
         cost, po = mw.costs(y[None], val)[0], mw.output_costs(y[None], val)[0]
         floor = mw.noise_costs(val, noise)
-        taken = {g.key for g in model.groups}
+        taken = {g.key for g in model.groups} | {s.cand.key for s in model.effects}
+        taken |= {s.cand.effect for s in model.effects if s.cand.effect in ("yaw_cable", "yaw_stopper")}
+        n_effects = sum(s.cand.effect != "term" for s in model.effects)
+        tries = [g for g in groups if g.key not in taken] if len(model.groups) < max_groups else []
+        if n_effects < max_effects:
+            tries += [c for c in effects if c.key not in taken and c.effect not in taken]
         best = None
-        for cand in (g for g in groups if g.key not in taken):
-            trial, beyond, p = group_trial(model, cand, est, params, alpha)
-            yt, tw = trial.y(val), trial.window()
+        for cand in tries:
+            if isinstance(cand, ParameterGroup):
+                trial, beyond, p = group_trial(model, cand, est, params, alpha)
+                yt, tw = trial.y(val), trial.window()
+            else:
+                trial = with_joint_effect(model, cand, est)
+                if trial is None:  # as forward selection judges it: the grid's fit on the model as it stands
+                    p, _ = fit_grid(mw, cand, model.effect_list, est)
+                    effect = cand.build(p)
+                    trial = model.copy()
+                    trial.effects.append(Selected(cand, p, effect))
+                    yt, tw = mw.simulate([*model.effect_list, effect], 1, val)[0], mw
+                else:
+                    p = trial.effects[-1].params
+                    yt, tw = trial.y(val), trial.window()
+                beyond = cand.beyond_limits(p)
             d = cost - tw.costs(yt[None], val)[0]
             po_t = tw.output_costs(yt[None], val)[0]
             g = judged_gain(po, po_t, lag, floor)
             p_val = paired_test(d)[1]
-            tested.append({"effect": "parameter", "channel": cand.channel, "group": cand.name, "round": round_ + 1,
+            tested.append({"effect": cand.effect, "channel": cand.channel,
+                           **({"group": cand.name} if isinstance(cand, ParameterGroup) else {}), "round": round_ + 1,
                            "readmitted": True, "parameters": {k: round(v, 6) for k, v in p.items()},
                            "relative_gain": round(float(d.sum() / max(cost.sum(), 1e-12)), 4), "output_gain": round(g, 4),
                            "p_value": p_val, "folds": 1})
             if progress:
                 print(f"  again {round_ + 1}: {cand.key:28s} gain {100 * max(g, -9.99):6.1f} %  p = {p_val:.2g}", flush=True)
             if p_val < alpha and g >= min_gain and beyond and (best is None or g > best[0]):
-                best = (g, trial)
+                best = (g, trial, cand)
         if best is None:
             break
         model = best[1]
+        if not isinstance(best[2], ParameterGroup):
+            model.refit_parameters(est, effects=True)  # the grid's value refined, with every group, by least squares
     return model
 
 
