@@ -76,8 +76,9 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: 27: a yaw inertia 6 % low beside a main thrust drift, 8 % of the whole error and 11 % of what is above the noise;
 #: 2: a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable, the drift
 #: hidden in selection by the cable's gyroscopic echo on the pitch until the cable's cube came in as a phi^3 term,
-#: then tried again beside it (selection.readmit with effects).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 22, 24, 27, 31)
+#: then tried again beside it (selection.readmit with effects); 15: a pitch friction 22 % high beside a cable that
+#: stiffens, tried again once the cable's phi^3 term had moved the pitch's error (core.READMIT_ECHO).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31)
 KNOWN_MISSES: dict[int, str] = {}
 
 

@@ -40,6 +40,10 @@ SECOND_PATH_SHARE = 0.03
 #: (:func:`selection.readmit`): one that selection judged beside what the term now explains was hidden there (a main
 #: thrust drift beside a cable that stiffens, truth-plant seed 2).
 READMIT_EFFECTS = True
+#: ... on the axes the term stage changed, and on those whose output it moved by ``min_gain`` of the cost: a yaw term
+#: moves the pitch too, through the gyroscopic torque of the yaw's rate (a pitch friction 22 % high beside a cable that
+#: stiffens, truth-plant seed 15).
+READMIT_ECHO = True
 
 
 @dataclass
@@ -196,6 +200,11 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 # the rest explains as well goes
                 changed = {axis(i) for i in extended.items if i not in base.items}
                 changed |= {axis(i) for i in base.items if i not in extended.items}
+                if READMIT_ECHO:
+                    # and the axes whose output the term stage moved by as much as a candidate must explain: a yaw
+                    # term moves the pitch too (the gyroscopic torque of the yaw's rate)
+                    after = {o: r / noise[o] for r, o in zip(rms(win, extended.y(val), val), OUTPUTS)}
+                    changed |= {o for o in OUTPUTS if abs(1.0 - (after[o] / ratios[o]) ** 2) >= min_gain}
                 again = [g for g in groups if axis(g) in changed or "both" in changed]
                 again_effects = ([c for c in every_candidate if not isinstance(c, ParameterGroup)
                                   and (axis(c) in changed or "both" in changed)] if READMIT_EFFECTS else [])
