@@ -24,7 +24,7 @@ from .model import Selected, SelectedModel, axis, with_candidate, with_joint_eff
 from .statistics import clustered_covariance, paired_test, wald_p
 from .windows import OUTPUTS, Windows, explainable, gain, rms
 
-__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "pair_trial", "group_trial", "judged_gain",
+__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", "effect_trial", "pair_trial", "group_trial", "judged_gain",
            "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE", "PAIR_GAIN"]
 
 #: A pair of groups (:func:`pair_trial`) is accepted only when it removes at least this share of the error it is judged
@@ -81,8 +81,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
         lagging = lagging_output(ratios)
         trials: list[Trial] = []
         base = model.effect_list
-        taken = {c.key for c in model.items}
-        taken |= {s.cand.effect for s in model.effects if s.cand.effect in ("yaw_cable", "yaw_stopper")}
+        taken = taken_keys(model)
         cur_win = model.window()
         cur_est_cost = None  # the model so far on the estimation windows (for a second fold, when one is needed)
         for cand in pool:
@@ -97,14 +96,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
             else:
                 if len(model.effects) >= max_effects:
                     continue
-                trial_model = with_joint_effect(model, cand, est)
-                if trial_model is None:
-                    p, _ = fit_grid(cur_win, cand, base, est)
-                    effect = cand.build(p)
-                    yv = cur_win.simulate([*base, effect], 1, val)[0]
-                else:
-                    p = trial_model.effects[-1].params
-                    yv = trial_model.y(val)
+                trial_model, effect, p, yv = effect_trial(model, cur_win, cand, est, val)
                 beyond = cand.beyond_limits(p)
             cv = win.costs(yv[None], val)[0]
             d = current_val_cost - cv
@@ -183,6 +175,27 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     return model, tested, first
 
 
+def taken_keys(model: SelectedModel) -> set[str]:
+    """What a candidate must not be to be tried on ``model``: the keys of its groups and effects, and the effect
+    names of a yaw cable or stop it has (one of each at most)."""
+    taken = {c.key for c in model.items}
+    taken |= {s.cand.effect for s in model.effects if s.cand.effect in ("yaw_cable", "yaw_stopper")}
+    return taken
+
+
+def effect_trial(model: SelectedModel, win: Windows, cand: Candidate, est: np.ndarray, val: np.ndarray
+                 ) -> tuple[SelectedModel | None, Any, dict[str, float], np.ndarray]:
+    """An effect tried on ``model`` (``win``: its windows): fitted jointly with its rotor's accepted groups
+    (:func:`with_joint_effect`: that model, None, its values, its validation angles), or where there are none by
+    its grid on the model as it stands (None, the effect built, its values, the validation angles with it)."""
+    joint = with_joint_effect(model, cand, est)
+    if joint is not None:
+        return joint, None, joint.effects[-1].params, joint.y(val)
+    p, _ = fit_grid(win, cand, model.effect_list, est)
+    effect = cand.build(p)
+    return None, effect, p, win.simulate([*model.effect_list, effect], 1, val)[0]
+
+
 def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndarray, val: np.ndarray, alpha: float,
                min_gain: float, cost: np.ndarray, po: np.ndarray, lagging: int | None, round_: int,
                tested: list[dict[str, Any]], progress: bool, floor: np.ndarray | None = None) -> SelectedModel | None:
@@ -256,8 +269,7 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
         lag = lagging_output(ratios)
         cost, po = mw.costs(y[None], val)[0], mw.output_costs(y[None], val)[0]
         floor = mw.noise_costs(val, noise)
-        taken = {g.key for g in model.groups} | {s.cand.key for s in model.effects}
-        taken |= {s.cand.effect for s in model.effects if s.cand.effect in ("yaw_cable", "yaw_stopper")}
+        taken = taken_keys(model)
         n_effects = sum(s.cand.effect != "term" for s in model.effects)
         tries = [g for g in groups if g.key not in taken] if len(model.groups) < max_groups else []
         if n_effects < max_effects:
@@ -268,16 +280,13 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
                 trial, beyond, p = group_trial(model, cand, est, params, alpha)
                 yt, tw = trial.y(val), trial.window()
             else:
-                trial = with_joint_effect(model, cand, est)
-                if trial is None:  # as forward selection judges it: the grid's fit on the model as it stands
-                    p, _ = fit_grid(mw, cand, model.effect_list, est)
-                    effect = cand.build(p)
+                trial, effect, p, yt = effect_trial(model, mw, cand, est, val)  # as forward selection judges it
+                if trial is None:
                     trial = model.copy()
                     trial.effects.append(Selected(cand, p, effect))
-                    yt, tw = mw.simulate([*model.effect_list, effect], 1, val)[0], mw
+                    tw = mw
                 else:
-                    p = trial.effects[-1].params
-                    yt, tw = trial.y(val), trial.window()
+                    tw = trial.window()
                 beyond = cand.beyond_limits(p)
             d = cost - tw.costs(yt[None], val)[0]
             po_t = tw.output_costs(yt[None], val)[0]
