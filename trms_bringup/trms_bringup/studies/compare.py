@@ -64,12 +64,14 @@ DEFAULT_DERIVATIVE_FILTER_S = 0.05
 #: How much longer than the experiment the HIL graph runs (s): its start delay under load, and the shutdown after.
 HIL_START_MARGIN_S = 8.0
 
-#: The diagnosis's simulation window on the HIL record, s. A 60 s experiment gives 15 windows, 7 of them validating
-#: (the paired test's smallest p is 1/128); the diagnosis's default of 5 s gives 12, 6 validating, where one window
-#: that the yaw's limit cycle on the encoder's counts turns the other way leaves the right account above p = 0.05:
-#: on three HIL records of the test's drawn rig (a main dead zone, a yaw cable) 5 s windows named the cable once,
-#: 4 s windows thrice.
-DIAGNOSIS_WINDOW_S = 4.0
+#: The diagnosis's simulation window on the HIL record, s. A 60 s experiment gives 20 windows, 10 of them
+#: validating (the paired test's smallest p is 1/1024). With fewer, the rank test is the limit, not the data: in 4 s
+#: windows (15, 7 validating, smallest p 1/128) the yaw cable of the test's drawn rig removed 99 % of the yaw's error
+#: and was still taken out again by backward elimination on one HIL record of five (p above 0.05 over the 7), and
+#: on another a pitch friction "changing" at 30 s passed at p = 0.046; 3 s windows named the dead zone and the
+#: cable on all five records (0.1794 V for 0.1794, rest 0.093-0.094 rad for 0.092) and no change, and nothing on
+#: the nominal emulator's records. (5 s windows had named the cable once in three records, 4 s windows thrice.)
+DIAGNOSIS_WINDOW_S = 3.0
 
 def _demo_gains() -> dict[str, dict[str, Any]]:
     """The demo's gains (tuned on the nominal model), with the derivative filter a rig's encoder needs."""
