@@ -64,8 +64,8 @@ DEFAULT_DERIVATIVE_FILTER_S = 0.05
 #: How much longer than the experiment the HIL graph runs (s): its start delay under load, and the shutdown after.
 HIL_START_MARGIN_S = 8.0
 
-#: The diagnosis's simulation window on the HIL record, s. A 60 s experiment gives 20 windows, 10 of them
-#: validating (the paired test's smallest p is 1/1024). With fewer, the rank test is the limit, not the data: in 4 s
+#: The diagnosis's simulation window on the HIL record, s. A 60 s experiment's HIL record gives 21 windows, 10 of
+#: them validating (the paired test's smallest p is 1/1024). With fewer, the rank test is the limit, not the data: in 4 s
 #: windows (15, 7 validating, smallest p 1/128) the yaw cable of the test's drawn rig removed 99 % of the yaw's error
 #: and was still taken out again by backward elimination on one HIL record of five (p above 0.05 over the 7), and
 #: on another a pitch friction "changing" at 30 s passed at p = 0.046; 3 s windows named the dead zone and the
