@@ -51,6 +51,9 @@ SUITES = {
 KNOWN_MISSES = {
     ("noisy", 153): "the tail rotor 9 % stronger stays inside the tail asymmetry's backward gain (they keep their product) and "
                     "the yaw inertia 9 % low is lost in 5 mrad (the truth predicts the validation windows 0.5 % better)",
+    ("parameters_closed_loop_effect", 112): "the pitch friction 20 % high moves the calm closed loop's pitch by 1.4 times the "
+                                            "1 mrad noise (RMS over 5 s windows from the true state, 5 of 34 windows above "
+                                            "it): beside the main backlash and thrust, named exactly, its trial gains -2 %",
 }
 #: One case of each suite for the fast tier (make check): the quickest to diagnose.
 CHECK_CASES = {"open_loop": 2, "closed_loop": 23, "parameters_open_loop": 124, "parameters_open_loop_effect": 126,

@@ -63,6 +63,7 @@ def test_the_nodes_do_not_load_numba_until_a_batch_runs():
     code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in nodes)
     code += "assert 'numba' not in sys.modules, 'numba loaded'\n"
     code += "import numpy as np\nfrom trms_sim.effects import Backlash\n"
-    code += "Backlash('main', 0.2).input_series(np.zeros((1, 5, 2)), np.arange(5) * 0.01)\nassert 'numba' in sys.modules\n"
+    code += "from trms_sim.params import default_params\nb = Backlash('main', 0.2)\nb.bind(default_params().as_dict(), 0.01)\n"
+    code += "b.input_series(np.zeros((1, 5, 2)), np.arange(5) * 0.01)\nassert 'numba' in sys.modules\n"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr

@@ -46,12 +46,60 @@ def test_thrust_asymmetry_changes_only_the_backward_direction():
 
 
 def test_backlash_makes_the_static_characteristic_a_loop():
-    up = np.r_[np.linspace(0, 1.5, 3000), np.full(3000, 1.0)]  # up to 1.5 V, back to 1.0 V
+    up = np.r_[np.linspace(0, 1.5, 2000), np.full(1000, 1.5), np.full(3000, 1.0)]  # up to 1.5 V (settled), back to 1.0 V
     down = np.full(6000, 1.0)
     a = simulate(np.column_stack([up, 0 * up]), DT, lock_yaw=True, effects=[Backlash("main", 0.6)])
     b = simulate(np.column_stack([down, 0 * down]), DT, lock_yaw=True, effects=[Backlash("main", 0.6)])
-    assert a.u[-1, 0] == pytest.approx(1.2) and b.u[-1, 0] == pytest.approx(1.0)  # 1.5 - 0.3 V, held on the way back
+    assert a.u[-1, 0] == pytest.approx(1.2, abs=1e-3) and b.u[-1, 0] == pytest.approx(1.0)  # 1.5 - 0.3 V, held on the way back
     assert a.pitch[-1] > b.pitch[-1] + 0.05
+
+
+@pytest.mark.parametrize("rotor", ["main", "tail"])
+def test_backlash_is_a_play_on_the_rotor_state_after_the_motor_lag(rotor):
+    """The rotor's state (tau) with the play is the play of the free rotor's state, written out here by its
+    definition; a play on the voltage before the lag gives another state (it lets the lag's transient through)."""
+    from trms_sim.params import default_params
+
+    rng = np.random.default_rng(3)
+    i, width = ("main", "tail").index(rotor), 0.5
+    u = np.zeros((4000, 2))
+    u[100:, i] = np.clip(np.cumsum(rng.normal(0, 0.06, 3900)), -2.0, 2.0)  # from rest
+    free = simulate(u, DT, substeps=4)
+    played = simulate(u, DT, substeps=4, effects=[Backlash(rotor, width)])
+    p = default_params()
+    k, T0 = (p.k1, p.T10) if i == 0 else (p.k2, p.T20)
+    half = 0.5 * width * k / T0  # the play's half width on tau: the voltage's times the lag's steady-state gain
+    y = np.empty(free.x.shape[0])
+    y[0] = free.x[0, 4 + i]
+    for n in range(1, y.size):
+        y[n] = min(max(y[n - 1], free.x[n, 4 + i] - half), free.x[n, 4 + i] + half)
+    assert np.max(np.abs(played.x[:, 4 + i] - y)) < 1e-6 * np.max(np.abs(y))
+    on_voltage = np.empty(u.shape[0])  # the play before the lag: a different rotor state
+    on_voltage[0] = u[0, i]
+    for n in range(1, u.shape[0]):
+        on_voltage[n] = min(max(on_voltage[n - 1], u[n, i] - width / 2), u[n, i] + width / 2)
+    other = u.copy()
+    other[:, i] = on_voltage
+    assert np.max(np.abs(simulate(other, DT, substeps=4).x[:, 4 + i] - y)) > 10 * np.max(np.abs(played.x[:, 4 + i] - y))
+    assert np.max(np.abs(played.x[:, 4 + i] - free.x[:, 4 + i])) > 0.5 * half  # the play does something
+
+
+def test_backlash_follows_the_lag_of_the_model_it_is_added_to():
+    """A slower rotor (T10 / T11 halved): the play is on that rotor's lag, not the nominal one's."""
+    from trms_sim.params import default_params
+
+    p = default_params()
+    slow = p.replace(T11=2 * p.T11)
+    u = np.zeros((3000, 2))
+    u[50:, 0] = 1.5 * np.sin(np.linspace(0, 12, 2950))
+    free = simulate(u, DT, params=slow, substeps=4)
+    played = simulate(u, DT, params=slow, substeps=4, effects=[Backlash("main", 0.6)])
+    half = 0.3 * slow.k1 / slow.T10
+    y = np.empty(free.x.shape[0])
+    y[0] = free.x[0, 4]
+    for n in range(1, y.size):
+        y[n] = min(max(y[n - 1], free.x[n, 4] - half), free.x[n, 4] + half)
+    assert np.max(np.abs(played.x[:, 4] - y)) < 1e-6 * np.max(np.abs(y))
 
 
 def test_input_delay_shifts_the_response_by_whole_samples():

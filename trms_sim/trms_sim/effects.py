@@ -74,6 +74,11 @@ class Effect:
     def reset(self) -> None:
         """Clear any internal state (delay line, backlash position)."""
 
+    def bind(self, values: Mapping[str, Any], dt: float) -> None:
+        """Take what the effect's form needs from the model it is added to: the model's parameter values
+        (``{name: float}``, or arrays (B,) for a batch; :func:`trms_sim.model.param_values`) and the sample period
+        dt (s). The backlash's play sits after its rotor's lag and needs that lag; the other effects need nothing."""
+
     def input_stage(self, u: np.ndarray, t: float) -> np.ndarray:
         """Map commanded voltages ``u[..., 0:2]`` (V) to the voltages the rotors see, at time t (s)."""
         return u
@@ -249,7 +254,15 @@ class ThrustAsymmetry(Effect):
 
 @register_effect
 class Backlash(Effect):
-    """Play of total ``width_v`` between command and rotor: the rotor's voltage follows only when pushed past half the play."""
+    """Gear play of total ``width_v`` between the motor and its rotor: the rotor's state follows the motor's lag
+    only when pushed past half the play, and holds still inside it.
+
+    The play acts on the rotor's lag state (the torque variable tau of the spec), after the motor's first-order
+    lag, not on the voltage: a mechanical play sits after the motor. ``width_v`` is its width in volts of the
+    steady state (the play's width on tau is ``g * width_v`` with ``g = k / T0`` the lag's steady-state gain).
+    The stage gives back the voltage whose zero-order-held lag has exactly the played state, so the equations
+    stay as they are. It needs the model's lag (k, T1, T0 of its rotor) and sample period: :meth:`bind`
+    (every simulator of the package binds its effects). It starts from the steady state of its first voltage."""
 
     name = "backlash"
     CHANNELS = ("main", "tail")
@@ -258,25 +271,51 @@ class Backlash(Effect):
     def __init__(self, channel: str, width_v: Any) -> None:
         self.channel, self.i = channel, _rotor(channel)
         self.width_v = _value(width_v, "width_v", 0.0, 2.5)
+        self._lag: tuple[Any, Any, Any] | None = None
+        self._dt = 0.01
+        self._tau: Any = None
         self._y: Any = None
 
+    def bind(self, values: Mapping[str, Any], dt: float) -> None:
+        keys = ("k1", "T11", "T10") if self.i == 0 else ("k2", "T21", "T20")
+        self._lag = tuple(values[k] for k in keys)  # type: ignore[assignment]
+        self._dt = float(dt)
+
+    def _step(self, dt: float) -> tuple[Any, Any, Any]:
+        """The lag's exact ZOH step over dt (s): state factor a, input factor b, steady-state gain g."""
+        if self._lag is None:
+            raise RuntimeError("backlash: its play sits after the rotor's lag; bind(param_values(params), dt) it to the "
+                               "model first (simulate, simulate_batch, PlantSimulator and the diagnosis do)")
+        k, T1, T0 = (np.asarray(x, dtype=float) for x in self._lag)
+        a = np.exp(-(T0 / T1) * dt)
+        g = k / T0
+        return a, g * (1.0 - a), g
+
     def reset(self) -> None:
-        self._y = None
+        self._tau = self._y = None
 
     def input_stage(self, u: np.ndarray, t: float) -> np.ndarray:
         out = np.array(u, dtype=float)
         v = out[..., self.i]
-        half = 0.5 * self.width_v
-        self._y = v if self._y is None else np.clip(self._y, v - half, v + half)
-        out[..., self.i] = self._y
+        a, b, g = self._step(self._dt)
+        half = 0.5 * g * self.width_v
+        if self._tau is None:
+            self._tau = self._y = g * v
+        nxt = a * self._tau + b * v
+        y = np.clip(self._y, nxt - half, nxt + half)
+        out[..., self.i] = (y - a * self._y) / b
+        self._tau, self._y = nxt, y
         return out
 
     def input_series(self, u: np.ndarray, t: np.ndarray) -> np.ndarray:
-        half = 0.5 * np.reshape(self.width_v, -1)
-        out = np.array(np.broadcast_to(u, (max(half.size, u.shape[0]), *u.shape[1:])), dtype=float)
-        from .fastpath import play_series  # (Numba imported where it is used: see integrate.simulate_batch)
+        dt = float(t[1] - t[0]) if t.size > 1 else self._dt
+        a, b, g = self._step(dt)
+        half = 0.5 * g * np.reshape(self.width_v, -1)
+        rows = max(half.size, a.size, u.shape[0])
+        out = np.array(np.broadcast_to(u, (rows, *u.shape[1:])), dtype=float)
+        from .fastpath import rotor_play_series  # (Numba imported where it is used: see integrate.simulate_batch)
 
-        out[..., self.i] = play_series(np.ascontiguousarray(out[..., self.i]), np.broadcast_to(half, out.shape[0]).copy())
+        out[..., self.i] = rotor_play_series(out[..., self.i], *(np.broadcast_to(x, rows) for x in (half, a, b, g)))
         return out
 
     def parameters(self) -> dict[str, Any]:

@@ -21,7 +21,7 @@ import numpy as np
 from .equations import bind, equations
 
 __all__ = ["available", "batch_nominal", "batch_effects", "batch_windows", "effect_table", "EFFECT_COLUMNS", "TERM_COLUMN",
-           "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "play_series",
+           "NEUTRAL_ROW", "STAGES", "stage_kind", "stage_code", "stage", "rk4_step", "store", "rotor_play_series",
            "cache_depends_on", "lfilter_rows"]
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
@@ -299,20 +299,29 @@ def batch_windows(X0: np.ndarray, U: np.ndarray, row: np.ndarray, start: np.ndar
 
 
 @_jit
-def _play(v, half):  # pragma: no cover - compiled
+def _rotor_play(v, half, a, b, g):  # pragma: no cover - compiled
     out = np.empty_like(v)
-    for b in range(v.shape[0]):
-        y = v[b, 0]
+    for r in range(v.shape[0]):
+        tau = g[r] * v[r, 0]  # the lag's steady state of the first voltage, the play centred on it
+        y = tau
         for k in range(v.shape[1]):
-            lo, hi = v[b, k] - half[b], v[b, k] + half[b]
-            y = lo if y < lo else (hi if y > hi else y)
-            out[b, k] = y
+            nxt = a[r] * tau + b[r] * v[r, k]
+            lo, hi = nxt - half[r], nxt + half[r]
+            z = lo if y < lo else (hi if y > hi else y)
+            out[r, k] = (z - a[r] * y) / b[r]
+            tau, y = nxt, z
     return out
 
 
-def play_series(v: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Play (backlash) over each row of v (B, N): y_0 = v_0, y_k = clip(y_(k-1), v_k - half, v_k + half)."""
-    return _play(v, half)
+def rotor_play_series(v: np.ndarray, half: np.ndarray, a: np.ndarray, b: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """A play on a first-order lag's state, given back as the voltage that drives the lag to the played state.
+
+    Per row r of v (B, N) V: the lag's state tau_(k+1) = a tau_k + b v_k (a zero-order-held lag's exact step,
+    from its steady state g v_0), its played state y_(k+1) = clip(y_k, tau_(k+1) - half, tau_(k+1) + half), and
+    the voltage u_k = (y_(k+1) - a y_k) / b, so that the same lag driven by u has the state y exactly. ``half``,
+    ``a``, ``b``, ``g`` are (B,)."""
+    f = [np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), v.shape[:1])) for x in (half, a, b, g)]
+    return _rotor_play(np.ascontiguousarray(v, dtype=float), *f)
 
 
 @_jit
@@ -386,5 +395,5 @@ def cache_depends_on(sources: Iterable[str | Path], *kernels) -> bool:
     return True
 
 
-cache_depends_on([Path(__file__).with_name("equations.py")], store, rk4_step, _batch_kernel, _window_kernel, _play,
+cache_depends_on([Path(__file__).with_name("equations.py")], store, rk4_step, _batch_kernel, _window_kernel, _rotor_play,
                  _lfilter_rows)

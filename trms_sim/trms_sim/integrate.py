@@ -16,7 +16,7 @@ import numpy as np
 
 from .effects import Effect
 from .errors import SimulationInputError
-from .model import N_STATES, PITCH, YAW, clip_voltage, coefficients, cross_gain, make_derivative
+from .model import N_STATES, PITCH, YAW, clip_voltage, coefficients, cross_gain, make_derivative, param_values
 from .params import ModelParams
 
 __all__ = ["Trajectory", "BatchTrajectory", "advance", "advance_batch", "simulate", "simulate_batch"]
@@ -178,6 +178,10 @@ def simulate(
     n = u.shape[0]
     u = clip_voltage(u)
     in_fx = _input_effects(effects)
+    if in_fx:
+        values = param_values(params)
+        for e in in_fx:
+            e.bind(values, dt)
     xs = _initial_state(x0, lock_pitch, lock_yaw, None).tolist()
     rows = [xs]
     applied = u.copy() if in_fx else u
@@ -249,7 +253,9 @@ def simulate_batch(
     X0 = _initial_state(x0, lock_pitch, lock_yaw, b)
     in_fx = [e for e in effects if type(e).input_stage is not Effect.input_stage]
     applied = u
+    values = param_values(params) if in_fx else {}
     for e in in_fx:  # the input stages over the whole record, before the integration
+        e.bind(values, dt)
         applied = e.input_series(np.broadcast_to(applied, (b, n, 2)), t0 + dt * np.arange(n))
     if in_fx:
         applied = np.ascontiguousarray(np.broadcast_to(applied, (b, n, 2)))

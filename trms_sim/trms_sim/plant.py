@@ -166,6 +166,8 @@ class PlantSimulator:
         self.seed = int(seed)
         self.effects: list[Effect] = model_effects(model)
         self._input_effects = [e for e in self.effects if type(e).input_stage is not Effect.input_stage]
+        for e in self._input_effects:  # (what an effect's form takes from the model: the backlash, its rotor's lag)
+            e.bind(model.params.as_dict(), self.dt)
         self._f = make_derivative(model.params, effects=self.effects, lock_pitch=lock_pitch, lock_yaw=lock_yaw)
         self._x0 = _initial_state(x0, self.lock_pitch, self.lock_yaw, None)
         self.reset()

@@ -90,6 +90,7 @@ def residual_torques(model: SelectedModel, windows: np.ndarray) -> dict[str, tup
     u_eff = win.u[None]
     for e in effects:
         if type(e).input_stage is not Effect.input_stage:
+            e.bind(win.params.as_dict(), ds.dt)
             u_eff = e.input_series(u_eff, ds.t)
     rotor = win.rotor_states(u_eff[:1])[0]  # tau1, tau2, x_cross at every sample
     u_eff = u_eff[0]

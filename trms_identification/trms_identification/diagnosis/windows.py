@@ -161,7 +161,9 @@ class Windows:
         if in_fx:  # the voltages the rotors see: one row per distinct set of the input effects' parameters
             distinct, rows_of = distinct_inputs(in_fx, p_count)
             u_eff = self.u[None] if rows_of is not None else np.broadcast_to(self.u, (p_count, n, 2))
-            for e in distinct:
+            own = self.params.as_dict()
+            for e in distinct:  # (a backlash's play after the lag of the model as it stands, not of a trial's overrides)
+                e.bind(own, self.ds.dt)
                 u_eff = e.input_series(u_eff, self.ds.t)
             member = member if rows_of is None else rows_of
         else:
