@@ -13,6 +13,7 @@ have is the nominal model itself: its validation error beside the extended model
 
     .venv/bin/python benchmarks/bench_diagnosis_accuracy.py --cases 240 --jobs 2 --out accuracy.jsonl
     .venv/bin/python benchmarks/bench_diagnosis_accuracy.py --cases 3 --kinds term,term_effect,term_parameters,outside
+    .venv/bin/python benchmarks/bench_diagnosis_accuracy.py --cases 180 --start 60 --fit-initial-rates   # the experiment
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
-def run_case(seed: int, kind: str | None = None) -> dict:
+def run_case(seed: int, kind: str | None = None, fit_initial_rates: bool = False) -> dict:
     """Draw case ``seed`` (of ``kind``; None: the default mix), diagnose its record, judge the diagnosis."""
     import truth_plant
 
@@ -41,7 +42,7 @@ def run_case(seed: int, kind: str | None = None) -> dict:
 
     case = truth_plant.draw_case(seed, kind)
     start = time.perf_counter()
-    d = diagnose(case.data)
+    d = diagnose(case.data, fit_initial_rates=fit_initial_rates)
     elapsed = time.perf_counter() - start
     out = truth_plant.judge(case, d)
     out.update(elapsed_s=round(elapsed, 2), duration_s=case.experiment.duration_s, excitation=case.experiment.excitation,
@@ -110,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--summary", type=Path, default=None, help="summarise a JSON-lines file of an earlier run instead")
     ap.add_argument("--kinds", default=None, help="comma-separated kinds of truth_plant.draw_case to draw each seed of (e.g. "
                     "the missing-term kinds term,term_effect,term_parameters,outside); default: the default mix")
+    ap.add_argument("--fit-initial-rates", action="store_true", help="diagnose with each window's initial rates fitted "
+                    "(diagnose(..., fit_initial_rates=True))")
     args = ap.parse_args(argv)
     if args.summary:
         print(summary([json.loads(line) for line in args.summary.read_text().splitlines() if line.strip()]))
@@ -120,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
         kinds = args.kinds.split(",") if args.kinds else [None]
-        jobs = [pool.submit(run_case, s, k) for k in kinds for s in seeds]
+        jobs = [pool.submit(run_case, s, k, args.fit_initial_rates) for k in kinds for s in seeds]
         for i, done in enumerate(as_completed(jobs), 1):
             r = done.result()
             rows.append(r)

@@ -100,3 +100,30 @@ def test_the_diagnosis_names_the_causes_of_an_independent_rig(seed, record_prope
     record_property("truth_plant", {"suite": case.kind, "seed": seed, "ok": result["right"], "rows": rows, "verdict": d.verdict})
     print(f"seed {seed} ({case.kind}): {case.describe()} -> {d.verdict} {[(f.effect, f.channel) for f in d.findings]}")
     assert result["right"] and result["honest"], f"{case.describe()}: {result}"
+
+
+def test_fitted_initial_rates_take_the_measured_rates_error_out_of_the_windows():
+    """On a record of the truth plant that carries the rig's rate (differences through its filter, noisier than the
+    angle), the windows at the rig's true parameters are many times the noise off from the measured rates: each
+    window starts from a wrong rate. With each window's initial rates fitted (``fit_rates``) they are within twice
+    the noise's cost; off, no sensitivity is taken (the windows simulate as before)."""
+    import dataclasses
+
+    from trms_identification.diagnosis.windows import Windows
+    from trms_sim.params import default_params
+
+    rig = truth_plant.Rig(factors={"B1psi": 1.1, "B2psi": 1.1, "T11": 0.8})
+    exp = truth_plant.Experiment("closed_loop", 180.0, 0.0012, 176, quantum_rad=2 * np.pi / 2048, rates=True)
+    data, _ = truth_plant.record(rig, exp)
+    nominal = default_params()
+    true = dataclasses.replace(nominal, **{k: getattr(nominal, k) * v for k, v in rig.factors.items()})
+    sigma = float(np.hypot(exp.noise_rad, exp.quantum_rad / np.sqrt(12)))  # the noise and the encoder's rounding
+    ratios = {}
+    for fit in (False, True):
+        win = Windows(data, nominal, 5.0, False, False, fit_rates=fit)
+        every = np.arange(win.starts.size)
+        at_truth = win.at(true)
+        floor = win.noise_costs(every, {"pitch": sigma, "yaw": sigma})
+        ratios[fit] = at_truth.output_costs(at_truth.simulate([], 1, every), every)[0] / floor
+        assert (win.rate_sensitivity is None) is not fit
+    assert ratios[False][0] > 8.0 and np.all(ratios[True] < 2.0), ratios

@@ -74,7 +74,7 @@ class Diagnosis:
 def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float = 5.0, alpha: float = 0.05,
              min_gain: float = 0.10, max_effects: int = 2, max_groups: int = 5, noise_factor: float = 5.0, stop_factor: float = 2.0,
              parameters: bool = True, terms: bool = True, lock_pitch: bool = False, lock_yaw: bool = False,
-             progress: bool = False) -> Diagnosis:
+             fit_initial_rates: bool = False, progress: bool = False) -> Diagnosis:
     """Diagnose a record against the nominal model: which effects of the vocabulary and, with
     ``parameters``, which wrong parameter groups explain where the model departs from the data.
 
@@ -98,6 +98,12 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         Also test wrong parameter groups; also search the library of missing terms when the selected model
         leaves the error above ``noise_factor`` times the noise (where the verdict would be partly_explained)
         and the record holds no change of the rig (:func:`~.statistics.change_point`).
+    fit_initial_rates
+        Also estimate each window's initial pitch and yaw rates (:mod:`.windows`): a measured rate noisier than
+        its angle then costs no window its fit. An experiment, not for use yet: the selection's thresholds were
+        set with the measured rates, and on the truth plant it named 137 of 180 held-out records right against
+        132 but 42 of the 60 development ones against 53 (179 of 240 against 185), and lost 17 tests of the suites
+        (docs/validation.md); ``benchmarks/bench_diagnosis_accuracy.py --fit-initial-rates`` measures it.
 
     Returns
     -------
@@ -122,8 +128,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     """
     started = time.monotonic()
     params = params or default_params()
-    scheme = f"windows of {window_s:g} s re-initialised from the measured state (angles, rates; rotor states from the input)"
-    win = Windows(ds, params, window_s, lock_pitch, lock_yaw)
+    scheme = (f"windows of {window_s:g} s re-initialised from the measured state (angles, rates; rotor states from the input)"
+              + ("; each window's initial rates fitted" if fit_initial_rates else ""))
+    win = Windows(ds, params, window_s, lock_pitch, lock_yaw, fit_rates=fit_initial_rates)
     w = win.starts.size
     est, val = np.arange(0, w, 2), np.arange(1, w, 2)
     split = f"{w} windows: even ones ({est.size}) estimate, odd ones ({val.size}) validate"

@@ -6,6 +6,16 @@ states given by the rotor dynamics (linear in the input the rotors see) integrat
 whole record. A single open-loop replay of a long record is meaningless (yaw integrates, pitch is
 lightly damped); windows keep every stretch informative and make the windows the independent units
 of the statistics.
+
+With ``fit_rates`` (an experiment, not the default: ``diagnose(..., fit_initial_rates=True)``, measured
+in docs/validation.md: better held out, worse on the development seeds) each window's initial rates are
+estimated too, as MATLAB's ``compare`` estimates initial conditions: the measured rate (a rig's filtered
+differences, or the encoder's derivative) is noisier than the angle it starts, and its error is a whole
+window's error (truth-plant seed 175: the true parameters leave 27 times the noise's cost in pitch from the
+measured rates, 2 times with them fitted). Each simulated window is moved by its least-squares step in its
+two initial rates, linearised once per record (``rate_sensitivity``: how each window's outputs move with its
+initial pitch and yaw rates at the record's parameters). The angles stay as measured: a step in an initial
+angle also fits a sensor offset or a friction.
 """
 
 from __future__ import annotations
@@ -28,6 +38,11 @@ __all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain", "ex
            "repeat_effect"]
 
 OUTPUTS = ("pitch", "yaw")
+#: The step (rad/s) of the initial rates by which their sensitivities are taken (finite differences).
+RATE_STEP = 0.01
+#: Added to the normal equations of a window's initial-rate fit (normalised units): keeps a locked axis's fit
+#: (a rate held at zero: no sensitivity) at zero; four orders below the smallest diagonal met (3e-3, yaw).
+RATE_RIDGE = 1e-6
 #: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
 ROTOR_KEYS = ("k1", "T11", "T10", "k2", "T21", "T20", "Tp")
 
@@ -37,7 +52,7 @@ class Windows:
 
     def __init__(self, ds: Dataset, params: ModelParams, window_s: float, lock_pitch: bool, lock_yaw: bool,
                  starts: np.ndarray | None = None, length: int | None = None,
-                 schedule: dict[str, np.ndarray] | None = None) -> None:
+                 schedule: dict[str, np.ndarray] | None = None, fit_rates: bool = False) -> None:
         self.ds, self.params, self.lock_pitch, self.lock_yaw = ds, params, lock_pitch, lock_yaw
         self.L = max(10, round(window_s / ds.dt)) if length is None else int(length)
         n = ds.t.size
@@ -67,6 +82,44 @@ class Windows:
         self._measured: dict[tuple[str, tuple[int, ...], bytes], np.ndarray] = {}
         self.fits: dict[str, Any] = {}  # fitting.py's results by kind and inputs (fitting.Remembered)
         self._set_schedule(schedule)
+        self.rate_sensitivity: np.ndarray | None = None  # (W, L, 2, 2): None while it is taken, or with fit_rates off
+        self._rate_fit: dict[tuple[str, tuple[int, ...], bytes], tuple[np.ndarray, np.ndarray]] = {}
+        if fit_rates:
+            self.rate_sensitivity = self._rate_sensitivities()
+
+    def _rate_sensitivities(self) -> np.ndarray:
+        """(W, L, 2, 2) how each window's pitch and yaw (rad) move with its initial pitch and yaw rates (rad/s):
+        finite differences at this record's parameters and schedule, with no effect."""
+        every = np.arange(self.starts.size)
+        y0 = self.simulate([], 1, every)[0]
+        out = np.zeros((*y0.shape, 2))
+        measured = self.rate
+        for a, name in enumerate(OUTPUTS):
+            self.rate = {**measured, name: measured[name] + RATE_STEP}
+            try:
+                out[..., a] = (self.simulate([], 1, every)[0] - y0) / RATE_STEP
+            finally:
+                self.rate = measured
+        return out
+
+    def _rates_fitted(self, y: np.ndarray, windows: np.ndarray) -> np.ndarray:
+        """``y`` (P, Wsel, L, 2) moved by each window's least-squares step in its initial rates (see the module)."""
+        if self.rate_sensitivity is None:
+            return y
+        w = np.asarray(windows)
+        key = (w.dtype.str, w.shape, w.tobytes())
+        fit = self._rate_fit.get(key)
+        if fit is None:
+            if len(self._rate_fit) > 16:
+                self._rate_fit.clear()
+            sens = self.rate_sensitivity[w]  # (Wsel, L, 2 outputs, 2 rates)
+            scaled = sens / self.energy[None, None, :, None]
+            normal = np.einsum("wloa,wlob->wab", sens, scaled) + RATE_RIDGE * np.eye(2)
+            fit = self._rate_fit[key] = (sens, np.einsum("wab,wlob->walo", np.linalg.inv(normal), scaled))
+        sens, gain = fit  # gain (Wsel, 2 rates, L, 2 outputs): a window's step in its rates per unit of error
+        e = self.measured(windows)[None] - y
+        step = np.einsum("walo,pwlo->pwa", gain, e)
+        return y + np.einsum("wloa,pwa->pwlo", sens, step)
 
     def _set_schedule(self, schedule: dict[str, np.ndarray] | None) -> None:
         # a rig changed within the record: factors (W,) per window on parameters of the equations (not the rotors')
@@ -202,7 +255,7 @@ class Windows:
         b = p_count * w
         table = fastpath.effect_table(batch_fx, b) if batch_fx else None
         if batch_fx and table is None:  # an effect the compiled kernels do not know: the general batch simulation
-            return self._simulate_general(u_eff[member], x0, batch_fx, p_count, windows, overrides)
+            return self._rates_fitted(self._simulate_general(u_eff[member], x0, batch_fx, p_count, windows, overrides), windows)
         x0 = x0.reshape(b, 7)
         if self.lock_pitch:
             x0[:, 1] = 0.0
@@ -226,7 +279,8 @@ class Windows:
                 pitch, yaw = e.output_stage(pitch, yaw)
             y = np.stack([pitch, yaw], axis=-1)
         y = y.reshape(p_count, w, self.L, 2)
-        return y if math.isfinite(y.sum()) else np.where(np.isfinite(y), y, 1e3)  # (a sum: one pass where all is finite)
+        y = y if math.isfinite(y.sum()) else np.where(np.isfinite(y), y, 1e3)  # (a sum: one pass where all is finite)
+        return self._rates_fitted(y, windows)
 
     def _coefficients(self, values: dict[str, np.ndarray], other: list[Effect], p_count: int, windows: np.ndarray) -> np.ndarray:
         """(P * Wsel, coefficients) the equations' coefficients of each member and window: the values (P,) of each
