@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -106,17 +107,15 @@ class Windows:
         """``y`` (P, Wsel, L, 2) moved by each window's least-squares step in its initial rates (see the module)."""
         if self.rate_sensitivity is None:
             return y
-        w = np.asarray(windows)
-        key = (w.dtype.str, w.shape, w.tobytes())
-        fit = self._rate_fit.get(key)
-        if fit is None:
-            if len(self._rate_fit) > 16:
-                self._rate_fit.clear()
-            sens = self.rate_sensitivity[w]  # (Wsel, L, 2 outputs, 2 rates)
+
+        def fit() -> tuple[np.ndarray, np.ndarray]:
+            sens = self.rate_sensitivity[windows]  # (Wsel, L, 2 outputs, 2 rates)
             scaled = sens / self.energy[None, None, :, None]
             normal = np.einsum("wloa,wlob->wab", sens, scaled) + RATE_RIDGE * np.eye(2)
-            fit = self._rate_fit[key] = (sens, np.einsum("wab,wlob->walo", np.linalg.inv(normal), scaled))
-        sens, gain = fit  # gain (Wsel, 2 rates, L, 2 outputs): a window's step in its rates per unit of error
+            return sens, np.einsum("wab,wlob->walo", np.linalg.inv(normal), scaled)
+
+        sens, gain = _per_selection(self._rate_fit, windows, fit)  # gain (Wsel, 2 rates, L, 2 outputs): a window's
+        # step in its rates per unit of error
         e = self.measured(windows)[None] - y
         step = np.einsum("walo,pwlo->pwa", gain, e)
         return y + np.einsum("wloa,pwa->pwlo", sens, step)
@@ -153,15 +152,12 @@ class Windows:
 
     def measured(self, windows: np.ndarray) -> np.ndarray:
         """(Wsel, L, 2) the measured pitch and yaw of the windows ``windows`` (read-only, kept per selection)."""
-        w = np.asarray(windows)
-        key = (w.dtype.str, w.shape, w.tobytes())
-        y = self._measured.get(key)
-        if y is None:
-            if len(self._measured) > 16:
-                self._measured.clear()
-            y = self._measured[key] = self.y_win[windows]
+        def take() -> np.ndarray:
+            y = self.y_win[windows]
             y.flags.writeable = False
-        return y
+            return y
+
+        return _per_selection(self._measured, windows, take)
 
     def _rotor_of(self, values: tuple[float, ...]) -> np.ndarray:
         """(N, 3) rotor states of the record's own voltages for the rotor parameters ``values`` (ROTOR_KEYS
@@ -342,6 +338,19 @@ class Windows:
         """(P, 2) the normalised squared error of pitch and of yaw over the windows."""
         e = y - self.measured(windows)[None]
         return np.sum(e ** 2 / self.energy, axis=(1, 2))
+
+
+def _per_selection(cache: dict[tuple[str, tuple[int, ...], bytes], Any], windows: np.ndarray, compute: Callable[[], Any]) -> Any:
+    """What ``compute`` gives for the window selection ``windows``, kept in ``cache`` by the selection's exact
+    indices (the cache is emptied when it holds more than 16 selections)."""
+    w = np.asarray(windows)
+    key = (w.dtype.str, w.shape, w.tobytes())
+    value = cache.get(key)
+    if value is None:
+        if len(cache) > 16:
+            cache.clear()
+        value = cache[key] = compute()
+    return value
 
 
 @functools.lru_cache(maxsize=256)
