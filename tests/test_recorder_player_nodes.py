@@ -70,7 +70,12 @@ def test_recorder_starts_and_stops_by_service_and_keeps_running_on_a_bad_path(ro
 
     graph.start(NodeSpec("trms_identification.nodes.recorder", "recorder",
                          {"autostart": False, "storage": storage, "topics": ["/trms/state"], "profile": "staircase"}))
+    seen: list[tuple[float, bytes]] = []
+    _raw_subscriber(ros, "/trms/state", seen)
     graph.start(SIM)
+    # the plant publishing before the second of recording starts: a loaded machine took longer than that to start it
+    # (a fresh clone's make test recorded 0 messages here)
+    ros.spin_until(lambda: len(seen) > 10, 30, "plant state")
     bag = tmp_path / "by_service"
     req = StartRecording.Request(bag_path=str(bag), metadata_yaml="operator: test\nrun: 3")
     res = call_service(ros.node, StartRecording, "/trms_recorder/start", req, 30, ros.executor)
