@@ -11,6 +11,8 @@ cd "$(dirname "$0")/.."
 PY=.venv/bin/python
 WORKERS="${PYTEST_WORKERS:-2}"
 mkdir -p .test-logs
+# the project's own bytecode (tools/setup.sh compiles the environment's): the tests start a few hundred processes
+"$PY" -m compileall -q trms_sim trms_control trms_identification trms_bringup tests >/dev/null || true
 LOG=.test-logs/cpu.log
 
 nice -n 19 "$PY" -m pytest -n "$WORKERS" --dist worksteal -p no:cacheprovider --durations=12 -m "not ros and not wallclock" "$@" >"$LOG" 2>&1 &

@@ -98,6 +98,16 @@ build_interfaces() {
 }
 run_step trms_interfaces "$(hash_of trms_interfaces requirements)" build_interfaces
 
+# --- 3b. bytecode of the environment --------------------------------------------------------------------
+# uv installs no .pyc files, and where PYTHONDONTWRITEBYTECODE is set (it is on these machines) Python writes none
+# either: every process then compiled about a thousand modules from source, 1.6 s of CPU before a node or a test's
+# subprocess did anything (3.0 s against 1.4 s to import rclpy, the messages, numpy, scipy and the packages here).
+# Compiled once here; a file's .pyc is read whatever that variable says.
+compile_environment() {
+  "$VPY" -m compileall -q -j 0 "$("$VPY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+}
+run_step bytecode "$(cat "$VENV/.stamp-dependencies" "$VENV/.stamp-trms_interfaces" | sha256sum | cut -d' ' -f1)" compile_environment
+
 # --- 4. ament_python packages, editable -------------------------------------------------------------
 # The node executables go where `ros2 run PACKAGE EXECUTABLE` and launch files look for them (<prefix>/lib/PACKAGE/,
 # as colcon installs them), not onto the user's PATH; the user's commands (`trms` and its old aliases) stay in bin/.
