@@ -32,6 +32,12 @@ __all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", 
 #: outside the library) is a compromise of both.
 PAIR_GAIN = 0.5
 
+#: An experiment, off (docs/validation.md, "Pairs across a rotor and its axis"): pairs of the groups of one axis's
+#: equation (a yaw group with a tail rotor's, a pitch group with a main rotor's), not only of one channel. A yaw
+#: inertia 12 % high and a tail lag 19 % low, each alone 26 % and 41 % of a yaw left 44 times its noise with p = 0.27
+#: (truth-plant seed 67), together 99.7 % of it, p = 0.0039. Not measured on the benchmark yet.
+PAIR_ACROSS_ROTOR = False
+
 #: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
 #: cost is at most this many times the model's: redundant groups still in it cost a little.
 SWAP_GATE = 1.25
@@ -208,7 +214,7 @@ def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndar
     k = len(model.free)
     nominal = model.win0.params.as_dict()
     for a, b in itertools.combinations(singles, 2):
-        if a.channel != b.channel:
+        if (axis(a) != axis(b)) if PAIR_ACROSS_ROTOR else (a.channel != b.channel):
             continue
         pair = ParameterGroup(f"{a.name}+{b.name}", a.channel, a.free + b.free)
         trial, fit = with_candidate(model, pair, est)
