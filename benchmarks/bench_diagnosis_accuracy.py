@@ -34,9 +34,10 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
-def run_case(seed: int, kind: str | None = None, fit_initial_rates: bool = False, stop_factor: float = 2.0,
+def run_case(seed: int, kind: str | None = None, fit_initial_rates: bool = False, stop_factor: float | None = None,
              pair_across_rotor: bool = False) -> dict:
-    """Draw case ``seed`` (of ``kind``; None: the default mix), diagnose its record, judge the diagnosis."""
+    """Draw case ``seed`` (of ``kind``; None: the default mix), diagnose its record, judge the diagnosis
+    (``stop_factor`` None: diagnose()'s own)."""
     import truth_plant
 
     from trms_identification.diagnosis import diagnose, selection
@@ -45,7 +46,7 @@ def run_case(seed: int, kind: str | None = None, fit_initial_rates: bool = False
 
     case = truth_plant.draw_case(seed, kind)
     start = time.perf_counter()
-    d = diagnose(case.data, fit_initial_rates=fit_initial_rates, stop_factor=stop_factor)
+    d = diagnose(case.data, fit_initial_rates=fit_initial_rates, **({} if stop_factor is None else {"stop_factor": stop_factor}))
     elapsed = time.perf_counter() - start
     out = truth_plant.judge(case, d)
     out.update(elapsed_s=round(elapsed, 2), duration_s=case.experiment.duration_s, excitation=case.experiment.excitation,
@@ -118,8 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                     "(diagnose(..., fit_initial_rates=True))")
     ap.add_argument("--pair-across-rotor", action="store_true", help="pairs of one axis's groups across its rotor too "
                     "(selection.PAIR_ACROSS_ROTOR, an experiment)")
-    ap.add_argument("--stop-factor", type=float, default=2.0, help="diagnose(..., stop_factor=): selection stops with every "
-                    "output within this many times the noise")
+    ap.add_argument("--stop-factor", type=float, default=None, help="diagnose(..., stop_factor=): selection stops with every "
+                    "output within this many times the noise (default: diagnose()'s)")
     args = ap.parse_args(argv)
     if args.summary:
         print(summary([json.loads(line) for line in args.summary.read_text().splitlines() if line.strip()]))
