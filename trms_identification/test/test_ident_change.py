@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import truth_plant
 
-from trms_identification.diagnosis import parameter_groups
+from trms_identification.diagnosis import diagnose, parameter_groups
 from trms_identification.diagnosis.change import change_on_parts, change_text
 from trms_identification.diagnosis.model import SelectedModel
 from trms_identification.diagnosis.windows import Windows
@@ -52,3 +52,18 @@ def test_a_mass_put_on_the_beam_moves_its_gravity_and_its_inertia_together(excit
 @pytest.mark.parametrize("excitation", ["open_loop", "closed_loop"])
 def test_a_rig_that_stays_as_it_is_has_no_change(excitation):
     assert _located(truth_plant.Rig(), excitation, 7) is None
+
+
+@pytest.mark.slow
+def test_a_step_the_nominal_error_jumps_at_is_no_thrust_drift():
+    """A heavier beam from 82 s on in an open-loop record of 180 s: the nominal model's error jumps there (the
+    record's ``change_point``), and the selection, which has no change among its candidates, takes a main thrust
+    drift for the step. With the jump and a drift the change is sought on parts in the drift's place: the beam's
+    gravity named as the change, no drift (before 2026-12-24 the jump was reported alone beside the drift)."""
+    rig = truth_plant.Rig(change_at_s=82.0, change={"Mg": 1.5, "I1": 1.07})
+    data, _ = truth_plant.record(rig, truth_plant.Experiment("open_loop", 180.0, 0.0015, 7))
+    d = diagnose(data)
+    assert not [f for f in d.findings if f.effect == "thrust_drift"]
+    assert d.change is not None and d.change.get("in_model")
+    assert d.change["group"] in ("gravity", "beam_load") and abs(d.change["at_s"] - 82.0) <= 10.0
+    assert d.change["factor_after"]["Mg"] / d.change["factor_before"]["Mg"] == pytest.approx(1.5, rel=0.15)

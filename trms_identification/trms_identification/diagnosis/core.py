@@ -247,6 +247,15 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
     # forward selection stops there; but a thrust drift may be a step it imitates
     drift = any(s.cand.effect == "thrust_drift" for s in model.effects)
     look = parameters and (drift or left(model, win, val, noise, y_nom_val)[0] > stop_factor)
+    jump = change if change is not None and "group" not in change and drift else None
+    if jump is not None:
+        # the nominal model's error jumps and the selection took a thrust drift: the step it may imitate is sought on
+        # parts, in the drift's place, as where the error shows no jump; the jump is kept as it is where no group's
+        # change stands (truth-plant seeds 93, 260, 280: a beam's load changed, named a main thrust drift beside the
+        # jump). Without a drift the jump is reported alone: on the real added-mass record, which the calibrated
+        # model leaves at 350 times the quantum, the change fitted on parts is no physical account (the beam's load
+        # with its gravity x 2.86 and its inertia x 0.27: a mass put on lowers no inertia)
+        change = None
     if change is None and look:
         # a change the nominal model's error does not show by a jump: parameters fitted on parts, on top of the model
         # (a step named as a thrust drift: the change in the drift's place)
@@ -263,6 +272,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         # with it in the model finds (a cause the nominal model lacks is no change)
         found = change_on_parts(SelectedModel(win), groups, est, val, t_from, alpha, min_gain, progress)
         change, on_nominal = (None, False) if found is None else (found[0], True)
+    if change is None and jump is not None:
+        change = jump
     if change is not None and "group" in change and parameters:
         # the rig changed within the record: what holds throughout is selected again with the change in the model
         # (its parameters per window, before and after), no longer as a compromise of both parts
