@@ -59,7 +59,7 @@ def test_a_step_the_nominal_error_jumps_at_is_no_thrust_drift():
     """A heavier beam from 82 s on in an open-loop record of 180 s: the nominal model's error jumps there (the
     record's ``change_point``), and the selection, which has no change among its candidates, takes a main thrust
     drift for the step. With the jump and a drift the change is sought on parts in the drift's place: the beam's
-    gravity named as the change, no drift (before 2026-12-24 the jump was reported alone beside the drift)."""
+    gravity (or its load) named as the change, no drift (before 2026-12-24 the jump was reported alone beside the drift)."""
     rig = truth_plant.Rig(change_at_s=82.0, change={"Mg": 1.5, "I1": 1.07})
     data, _ = truth_plant.record(rig, truth_plant.Experiment("open_loop", 180.0, 0.0015, 7))
     d = diagnose(data)

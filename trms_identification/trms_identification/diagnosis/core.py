@@ -288,9 +288,9 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             if not (paired_test(c_without - c_with)[1] < alpha and c_with.sum() <= (1.0 - min_gain) * c_without.sum()):
                 with_change = None
         if with_change is None:
-            change = None
+            change = jump  # (the nominal error's jump, where there is one, is still said)
             if progress:
-                print("  the change does not stand on top of the causes selected with it: no change", flush=True)
+                print("  the change does not stand on top of the causes selected with it: no change of a group", flush=True)
         else:
             model, cov, dropped, cov_all, change, tested_c = with_change
             tested += tested_c

@@ -35,7 +35,8 @@ PAIR_GAIN = 0.5
 #: An experiment, off (docs/validation.md, "Three more tried on 2026-12-24"): pairs of the groups of one axis's
 #: equation (a yaw group with a tail rotor's, a pitch group with a main rotor's), not only of one channel. A yaw
 #: inertia 12 % high and a tail lag 19 % low, alone -38 % (worse) and 41 % (p = 0.27) of a yaw left 44 times its noise
-#: (truth-plant seed 67), together 99.7 % of it, p = 0.0039.
+#: (truth-plant seed 67), together 99.7 % of it, p = 0.0039. On the first 100 records of a new held-out set (seeds
+#: 240-339) it changed no finding.
 PAIR_ACROSS_ROTOR = False
 
 #: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
