@@ -34,15 +34,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 
-def run_case(seed: int, kind: str | None = None, fit_initial_rates: bool = False, stop_factor: float | None = None,
-             pair_across_rotor: bool = False) -> dict:
+def run_case(seed: int, kind: str | None = None, fit_initial_rates: bool = False, stop_factor: float | None = None) -> dict:
     """Draw case ``seed`` (of ``kind``; None: the default mix), diagnose its record, judge the diagnosis
     (``stop_factor`` None: diagnose()'s own)."""
     import truth_plant
 
-    from trms_identification.diagnosis import diagnose, selection
-
-    selection.PAIR_ACROSS_ROTOR = pair_across_rotor  # (this worker process's; an experiment, off by default)
+    from trms_identification.diagnosis import diagnose
 
     case = truth_plant.draw_case(seed, kind)
     start = time.perf_counter()
@@ -117,8 +114,6 @@ def main(argv: list[str] | None = None) -> int:
                     "the missing-term kinds term,term_effect,term_parameters,outside); default: the default mix")
     ap.add_argument("--fit-initial-rates", action="store_true", help="diagnose with each window's initial rates fitted "
                     "(diagnose(..., fit_initial_rates=True))")
-    ap.add_argument("--pair-across-rotor", action="store_true", help="pairs of one axis's groups across its rotor too "
-                    "(selection.PAIR_ACROSS_ROTOR, an experiment)")
     ap.add_argument("--stop-factor", type=float, default=None, help="diagnose(..., stop_factor=): selection stops with every "
                     "output within this many times the noise (default: diagnose()'s)")
     args = ap.parse_args(argv)
@@ -131,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
         kinds = args.kinds.split(",") if args.kinds else [None]
-        jobs = [pool.submit(run_case, s, k, args.fit_initial_rates, args.stop_factor, args.pair_across_rotor) for k in kinds for s in seeds]
+        jobs = [pool.submit(run_case, s, k, args.fit_initial_rates, args.stop_factor) for k in kinds for s in seeds]
         for i, done in enumerate(as_completed(jobs), 1):
             r = done.result()
             rows.append(r)

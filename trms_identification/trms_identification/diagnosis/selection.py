@@ -32,13 +32,6 @@ __all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", 
 #: outside the library) is a compromise of both.
 PAIR_GAIN = 0.5
 
-#: An experiment, off (docs/validation.md, "Three more tried on 2026-12-24"): pairs of the groups of one axis's
-#: equation (a yaw group with a tail rotor's, a pitch group with a main rotor's), not only of one channel. A yaw
-#: inertia 12 % high and a tail lag 19 % low, alone -38 % (worse) and 41 % (p = 0.27) of a yaw left 44 times its noise
-#: (truth-plant seed 67), together 99.7 % of it, p = 0.0039. On the first 100 records of a new held-out set (seeds
-#: 240-339) it changed no finding.
-PAIR_ACROSS_ROTOR = False
-
 #: A replacement is judged (its test, with what it leaves redundant taken out) when, before that, its validation
 #: cost is at most this many times the model's: redundant groups still in it cost a little.
 SWAP_GATE = 1.25
@@ -215,7 +208,7 @@ def pair_trial(model: SelectedModel, singles: list[ParameterGroup], est: np.ndar
     k = len(model.free)
     nominal = model.win0.params.as_dict()
     for a, b in itertools.combinations(singles, 2):
-        if (axis(a) != axis(b)) if PAIR_ACROSS_ROTOR else (a.channel != b.channel):
+        if a.channel != b.channel:
             continue
         pair = ParameterGroup(f"{a.name}+{b.name}", a.channel, a.free + b.free)
         trial, fit = with_candidate(model, pair, est)
