@@ -77,8 +77,11 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: 2: a main thrust that saturates down by 12 % (time constant 234 s) over 120 s beside a stiffening cable, the drift
 #: hidden in selection by the cable's gyroscopic echo on the pitch until the cable's cube came in as a phi^3 term,
 #: then tried again beside it (selection.readmit with effects); 15: a pitch friction 22 % high beside a cable that
-#: stiffens, tried again once the cable's phi^3 term had moved the pitch's error (core.READMIT_ECHO).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31)
+#: stiffens, tried again once the cable's phi^3 term had moved the pitch's error (core.READMIT_ECHO); 288 (of the
+#: held-out set 240-419, the record the change was made from): a pitch friction 28 % high beside a pitch sensor's
+#: offset and a weaker tail rotor, accepted over both folds and then dropped by the elimination's test over the
+#: validation windows alone (selection.eliminate).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288)
 KNOWN_MISSES: dict[int, str] = {}
 
 

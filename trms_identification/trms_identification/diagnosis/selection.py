@@ -456,13 +456,16 @@ def _replacement(model: SelectedModel, cost_w: np.ndarray, trial: SelectedModel,
 def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float,
               noise: dict[str, float] | None = None) -> SelectedModel:
     """Backward elimination: an accepted group or effect that the others (the groups refitted) explain as
-    well is taken out; the weakest first, until every one left is needed. Where a term changes too few
-    validation windows for their test to pass whatever the data (four or fewer: p >= 0.0625; a short record, or
-    a stop the beam met twice: the windows it does not act in tell nothing about it), it is needed when it passes
-    over both folds, the test it was accepted by (else every term but one would go); at half the level where
-    there are validation windows enough, as a second test of an item that has had its own. With the data's
-    ``noise``, an item is needed on the share of the output that lags without it (:func:`lagging_output`), as
-    forward selection accepted it."""
+    well is taken out; the weakest first, until every one left is needed. An item whose gain is large enough but
+    whose test over the validation windows fails is judged over both folds (fitted on the validation windows,
+    tested on the estimation ones too), the test forward selection accepts such a gain by: a term that changes too
+    few validation windows for their test to pass whatever the data (four or fewer: p >= 0.0625; a short record,
+    or a stop the beam met twice) is needed when it passes there (else every term but one would go), and so is a
+    group whose gain is spread thin over many windows (a pitch friction accepted over both folds was dropped by
+    the validation windows' test alone: truth-plant seed 288); at half the level where there are validation
+    windows enough, as a second test of an item that has had its own. With the data's ``noise``, an item is
+    needed on the share of the output that lags without it (:func:`lagging_output`), as forward selection
+    accepted it."""
     too_few = 0.5 ** val.size >= alpha
     floor = model.win0.noise_cost(val, noise) if noise is not None else 0.0
     while model.size > 1:
@@ -485,7 +488,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                     rel = max(rel, float((po_m[lag] - po[lag]) / max(po[lag], 1e-12)))
             _, p_val = paired_test(d)
             level = alpha
-            if 0.5 ** np.count_nonzero(d) >= alpha and not p_val < alpha and rel >= min_gain:  # too few windows changed
+            if not p_val < alpha and rel >= min_gain:  # the test over both folds, as forward selection may have accepted it
                 if on_val is None:
                     on_val = polish(model, val)
                 d_est = m.cost(est) - on_val.cost(est)
