@@ -46,7 +46,7 @@ OUTPUTS = ("pitch", "yaw")
 #: (the truth plant's: a 20 ms first-order filter, 22-31 ms late), and the lightly damped pitch carries its initial
 #: rate's error through a whole window as a swing, which a friction or a thrust factor then takes up (truth-plant
 #: seed 389, a clean closed-loop record at 1 mrad: a pitch friction x 0.71 named from the rig's rate, nothing from
-#: the angle's). The real rig's rates are not late (0.8-1.0 ms early) and stay its start. The yaw's windows are off
+#: the angle's). The real rig's rates are not late (-0.9 to -1.0 ms) and stay its start. The yaw's windows are off
 #: from a late column too (the test's rig: 29 times the noise's cost at the true parameters, 3 from the angle), but
 #: both rates from the angles did worse on the development seeds (52/60 against 53: yaw groups named falsely on
 #: seeds 42, 59), so the yaw keeps its column until its thresholds are set again on the angle's rate
@@ -104,7 +104,7 @@ class Windows:
         for i, name in enumerate(OUTPUTS):
             col = f"{name}_rate"
             column = col in ds.extras and np.all(np.isfinite(ds.extras[col]))
-            if column and name in RATE_FROM_ANGLE_IF_LATE and n > 21 and rate_lag_s(ds, i) > RATE_LAG_S:
+            if column and name in RATE_FROM_ANGLE_IF_LATE and rate_lag_s(ds, i) > RATE_LAG_S:
                 column = False
             if column:  # the rig's rate, smoothed by a local line
                 rate[name] = signal.savgol_filter(ds.extras[col], 11, 1)
