@@ -186,6 +186,20 @@ def test_known_changes_on_the_real_rig_are_named_as_the_right_kind_of_parameter(
                      f"at {change and change.get('at_s')} s (friction was added throughout)")
 
 
+@pytest.mark.skipif(not REAL.is_dir(), reason="shared/data/real is not beside the repository")
+def test_the_real_rigs_rate_columns_are_not_late_and_stay_the_windows_start():
+    """The real rig's pitch and yaw rates are not behind their angles' derivatives (a late column, as the truth
+    plant's filtered differences are, gives the pitch's start to the angle: windows.RATE_FROM_ANGLE_IF_LATE)."""
+    from trms_identification.datasets import load_csv
+    from trms_identification.diagnosis.windows import rate_lag_s
+    from trms_sim.params import default_params
+
+    for name in ("nominal", "added_mass", "friction"):
+        ds = load_csv(REAL / f"aero_pid_{name}.csv")
+        assert all(abs(rate_lag_s(ds, i)) < 0.003 for i in (0, 1)), name
+        assert Windows(ds, default_params(), 3.0, False, False).rate_source == {"pitch": "column", "yaw": "column"}
+
+
 def test_the_command_refuses_a_time_range_without_samples(tmp_path, capsys):
     csv = write_csv(make_case(1, "open_loop", 30).data, tmp_path / "run.csv")
     assert main([str(csv), "--from", "20", "--to", "10"]) == 2

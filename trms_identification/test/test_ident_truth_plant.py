@@ -80,8 +80,10 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: stiffens, tried again once the cable's phi^3 term had moved the pitch's error (core.READMIT_ECHO); 288 (of the
 #: held-out set 240-419, the record the change was made from): a pitch friction 28 % high beside a pitch sensor's
 #: offset and a weaker tail rotor, accepted over both folds and then dropped by the elimination's test over the
-#: validation windows alone (selection.eliminate).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288)
+#: validation windows alone (selection.eliminate); 389 (of the same set, the record the next change was made from):
+#: a clean closed-loop record whose pitch rate column is 26 ms late, named a main thrust 3 % high from it (the pitch
+#: now starts from its angle: windows.RATE_FROM_ANGLE_IF_LATE).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288, 389)
 KNOWN_MISSES: dict[int, str] = {}
 
 
@@ -105,14 +107,17 @@ def test_the_diagnosis_names_the_causes_of_an_independent_rig(seed, record_prope
     assert result["right"] and result["honest"], f"{case.describe()}: {result}"
 
 
-def test_fitted_initial_rates_take_the_measured_rates_error_out_of_the_windows():
-    """On a record of the truth plant that carries the rig's rate (differences through its filter, noisier than the
-    angle), the windows at the rig's true parameters are many times the noise off from the measured rates: each
-    window starts from a wrong rate. With each window's initial rates fitted (``fit_rates``) they are within twice
-    the noise's cost; off, no sensitivity is taken (the windows simulate as before)."""
+def test_the_pitch_starts_from_its_angle_where_the_rate_column_is_late_and_fitted_rates_take_the_rest(monkeypatch):
+    """On a record of the truth plant that carries the rig's rates (differences through its filter: late, and
+    noisier than the angle), the windows at the rig's true parameters are many times the noise off where they start
+    from the rate column: each window starts from a wrong rate. The column is found late (some 25 ms), so the pitch
+    starts from its angle's derivative and is within three times the noise's cost; the yaw, from its column, is not.
+    With each window's initial rates fitted (``fit_rates``) both are within twice the noise's cost; off, no
+    sensitivity is taken (the windows simulate as before)."""
     import dataclasses
 
-    from trms_identification.diagnosis.windows import Windows
+    from trms_identification.diagnosis import windows
+    from trms_identification.diagnosis.windows import Windows, rate_lag_s
     from trms_sim.params import default_params
 
     rig = truth_plant.Rig(factors={"B1psi": 1.1, "B2psi": 1.1, "T11": 0.8})
@@ -121,12 +126,18 @@ def test_fitted_initial_rates_take_the_measured_rates_error_out_of_the_windows()
     nominal = default_params()
     true = dataclasses.replace(nominal, **{k: getattr(nominal, k) * v for k, v in rig.factors.items()})
     sigma = float(np.hypot(exp.noise_rad, exp.quantum_rad / np.sqrt(12)))  # the noise and the encoder's rounding
-    ratios = {}
-    for fit in (False, True):
+
+    def ratios(fit: bool) -> np.ndarray:
         win = Windows(data, nominal, 5.0, False, False, fit_rates=fit)
         every = np.arange(win.starts.size)
         at_truth = win.at(true)
         floor = win.noise_costs(every, {"pitch": sigma, "yaw": sigma})
-        ratios[fit] = at_truth.output_costs(at_truth.simulate([], 1, every), every)[0] / floor
         assert (win.rate_sensitivity is None) is not fit
-    assert ratios[False][0] > 8.0 and np.all(ratios[True] < 2.0), ratios
+        return at_truth.output_costs(at_truth.simulate([], 1, every), every)[0] / floor
+
+    assert 0.015 < rate_lag_s(data, 0) < 0.04 and 0.015 < rate_lag_s(data, 1) < 0.04
+    assert Windows(data, nominal, 5.0, False, False).rate_source == {"pitch": "angle", "yaw": "column"}
+    default, fitted = ratios(False), ratios(True)
+    assert default[0] < 3.0 and default[1] > 8.0 and np.all(fitted < 2.0), (default, fitted)
+    monkeypatch.setattr(windows, "RATE_FROM_ANGLE_IF_LATE", ())  # the pitch from its late column
+    assert ratios(False)[0] > 8.0

@@ -33,8 +33,12 @@ from .windows import OUTPUTS, Windows, gain, rms
 __all__ = ["TermCandidate", "TERM_DETECTION_NM", "MAX_TERMS", "TORQUE_EFFECTS", "residual_torques", "propose", "discover",
            "imitated", "replace_torque_effects", "replace_groups", "groups_for_terms", "THRUST_SHAPES"]
 
-#: Smallest RMS torque (N m, over the estimation windows) a term must add to be one.
-TERM_DETECTION_NM = 0.002
+#: Smallest RMS torque (N m, over the estimation windows) a term must add to be one. 2 mN m had been the limit; a
+#: centrifugal pitch torque of 1.96 mN m beside a stiffening cable (truth-plant term case ``term_effect`` 2: 93 % of
+#: the pitch's error, p = 0.001, the pitch left at 6.3 times the noise without it) was named only where a late
+#: pitch rate pushed its fit 18 % high; from the angle's rate it is 10 % low and was rejected. The validation test and
+#: the 10 % gain are the tests that judge a term; this limit only keeps one from being a torque too small to matter.
+TERM_DETECTION_NM = 0.0015
 #: At most this many terms, proposed per equation per round.
 MAX_TERMS = 2
 PROPOSALS_PER_EQUATION = 3

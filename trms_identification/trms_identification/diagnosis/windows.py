@@ -1,7 +1,8 @@
 """The windowed simulation of a record: windows re-initialised from the measured state.
 
 The record is cut into windows of ``window_s``; each window is simulated from the measured pitch,
-yaw and their rates (the record's rate columns, or a Savitzky-Golay derivative), with the rotor
+yaw and their rates (the record's rate columns, or a Savitzky-Golay derivative: the pitch's where its column
+is late, :data:`RATE_FROM_ANGLE_IF_LATE`), with the rotor
 states given by the rotor dynamics (linear in the input the rotors see) integrated exactly over the
 whole record. A single open-loop replay of a long record is meaningless (yaw integrates, pitch is
 lightly damped); windows keep every stretch informative and make the windows the independent units
@@ -35,10 +36,24 @@ from trms_sim.errors import SimulationInputError
 from trms_sim.model import clip_voltage, coefficients, cross_gain
 from trms_sim.params import ModelParams
 
-__all__ = ["OUTPUTS", "ROTOR_KEYS", "Windows", "zoh", "fits", "rms", "gain", "explainable", "ABOVE_NOISE_MIN", "distinct_inputs",
-           "repeat_effect"]
+__all__ = ["OUTPUTS", "RATE_FROM_ANGLE_IF_LATE", "RATE_LAG_S", "ROTOR_KEYS", "Windows", "angle_rate", "rate_lag_s", "zoh", "fits",
+           "rms", "gain", "explainable", "ABOVE_NOISE_MIN", "distinct_inputs", "repeat_effect"]
 
 OUTPUTS = ("pitch", "yaw")
+#: The outputs whose windows start from their angle's derivative (a local parabola's slope over 21 samples: centred,
+#: no lag) where the record's rate column lags it by more than :data:`RATE_LAG_S` (:func:`rate_lag_s`); elsewhere, and
+#: for the other outputs always, from the rate column where there is one. A rig's rate is often filtered differences
+#: (the truth plant's: a 20 ms first-order filter, 22-31 ms late), and the lightly damped pitch carries its initial
+#: rate's error through a whole window as a swing, which a friction or a thrust factor then takes up (truth-plant
+#: seed 389, a clean closed-loop record at 1 mrad: a pitch friction x 0.71 named from the rig's rate, nothing from
+#: the angle's). The real rig's rates are not late (0.8-1.0 ms early) and stay its start. The yaw's windows are off
+#: from a late column too (the test's rig: 29 times the noise's cost at the true parameters, 3 from the angle), but
+#: both rates from the angles did worse on the development seeds (52/60 against 53: yaw groups named falsely on
+#: seeds 42, 59), so the yaw keeps its column until its thresholds are set again on the angle's rate
+#: (docs/validation.md).
+RATE_FROM_ANGLE_IF_LATE = ("pitch",)
+#: A rate column later than this (s) behind its angle's derivative is late (:data:`RATE_FROM_ANGLE_IF_LATE`).
+RATE_LAG_S = 0.01
 #: The step (rad/s) of the initial rates by which their sensitivities are taken (finite differences).
 RATE_STEP = 0.01
 #: Added to the normal equations of a window's initial-rate fit (normalised units): keeps a locked axis's fit
@@ -46,6 +61,26 @@ RATE_STEP = 0.01
 RATE_RIDGE = 1e-6
 #: The parameters of the rotor and cross-reaction filters (the rotor states depend on these only).
 ROTOR_KEYS = ("k1", "T11", "T10", "k2", "T21", "T20", "Tp")
+
+
+def angle_rate(ds: Dataset, i: int) -> np.ndarray:
+    """Output i's rate (rad/s) from its angle: a local parabola's slope over 21 samples (centred: no lag)."""
+    return signal.savgol_filter(ds.y[:, i], 21, 2, deriv=1, delta=ds.dt)
+
+
+def rate_lag_s(ds: Dataset, i: int, max_lag_s: float = 0.05) -> float:
+    """How late (s, negative: early) output i's rate column is behind its angle's derivative: the lag of their
+    cross-correlation's peak within +-``max_lag_s``, refined between samples by a parabola."""
+    a = angle_rate(ds, i)
+    c = np.asarray(ds.extras[f"{OUTPUTS[i]}_rate"], float)
+    a, c = a - a.mean(), c - c.mean()
+    k_max, n = max(2, round(max_lag_s / ds.dt)), a.size
+    r = np.array([np.dot(a[:n - k], c[k:]) if k >= 0 else np.dot(a[-k:], c[:n + k]) for k in range(-k_max, k_max + 1)])
+    j = int(np.argmax(r))
+    frac = 0.0
+    if 0 < j < r.size - 1 and (den := r[j - 1] - 2.0 * r[j] + r[j + 1]) != 0.0:
+        frac = 0.5 * (r[j - 1] - r[j + 1]) / den
+    return float((j - k_max + frac) * ds.dt)
 
 
 class Windows:
@@ -65,12 +100,17 @@ class Windows:
         self.starts = np.arange(burn, n - self.L - 1, self.L) if starts is None else np.asarray(starts)
         self.u = clip_voltage(ds.u)
         rate = {}
+        self.rate_source: dict[str, str] = {}  # per output: "column" (the record's rate) or "angle" (its derivative)
         for i, name in enumerate(OUTPUTS):
             col = f"{name}_rate"
-            if col in ds.extras and np.all(np.isfinite(ds.extras[col])):  # the rig's rate, smoothed by a local line
+            column = col in ds.extras and np.all(np.isfinite(ds.extras[col]))
+            if column and name in RATE_FROM_ANGLE_IF_LATE and n > 21 and rate_lag_s(ds, i) > RATE_LAG_S:
+                column = False
+            if column:  # the rig's rate, smoothed by a local line
                 rate[name] = signal.savgol_filter(ds.extras[col], 11, 1)
             else:  # from the angle: a local parabola's slope
-                rate[name] = signal.savgol_filter(ds.y[:, i], 21, 2, deriv=1, delta=ds.dt)
+                rate[name] = angle_rate(ds, i)
+            self.rate_source[name] = "column" if column else "angle"
         self.rate = rate
         idx = self.starts[:, None] + np.arange(self.L)[None, :]
         self.y_win = ds.y[idx]  # (W, L, 2)
