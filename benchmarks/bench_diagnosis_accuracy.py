@@ -86,6 +86,8 @@ def summary(rows: list[dict]) -> str:
     t = sorted(r["elapsed_s"] for r in rows)
     lines += ["", f"records with every cause named on its channel and nothing false: {right}/{n} ({100 * right / max(n, 1):.0f} %); "
               f"with effect parameters within 25 % too: {full}/{n} ({100 * full / max(n, 1):.0f} %)",
+              f"of them right on a rig the record cannot tell from the rig itself (the pitch's parameters times one factor, "
+              f"truth_plant.equivalent): {sum(r['right'] and r.get('gauge', 1.0) != 1.0 for r in rows)}",
               f"by kind: {by_kind}",
               f"verdicts: {dict(verdicts)}; explained above 5x the noise: {sum(not r['honest'] for r in rows)}",
               f"time per case: median {t[len(t) // 2]:.1f} s, max {t[-1]:.1f} s, total {sum(t):.0f} s" if t else ""]

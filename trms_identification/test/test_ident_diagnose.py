@@ -96,6 +96,9 @@ def test_a_wrong_parameter_is_a_finding_in_the_spec_form_and_extended_yaml_carri
     assert entry["value"] == pytest.approx(true_i1, rel=0.02) and entry["ci95"][0] < entry["value"] < entry["ci95"][1]
     assert not entry["ci95"][0] <= entry["nominal"] <= entry["ci95"][1]  # named: its interval leaves the nominal value out
     assert pitch["gain"]["pitch"] > 10 and "validation windows" in pitch["evidence"]
+    assert "the record fixes their ratios only" in pitch["evidence"]  # a1, b1, Mg, B1psi, B2psi, I1: one common factor
+    yaw = next(f for f in rep["findings"] if f["channel"] == "yaw")
+    assert "one factor" not in yaw["evidence"]
     assert all(f["effect"] == "parameter" for f in rep["findings"])  # no effect blamed
     cfg = load_config(tmp_path / "out" / "extended.yaml")  # the corrected parameters run as any parameter file
     assert cfg.params.I1 == pytest.approx(entry["value"], rel=1e-5) and not cfg.effects
@@ -104,6 +107,17 @@ def test_a_wrong_parameter_is_a_finding_in_the_spec_form_and_extended_yaml_carri
                                                                       for k, f in case.factors.items()}))
     extended, nominal = simulate(u, 0.01, params=cfg.params), simulate(u, 0.01)
     assert np.max(np.abs(extended.pitch - truth.pitch)) < 0.2 * np.max(np.abs(nominal.pitch - truth.pitch))
+
+
+def test_a_main_thrust_finding_gives_the_beam_it_cannot_be_told_from():
+    """The pitch's equation is the same with a1, b1, Mg, B1psi, B2psi and I1 times one factor: a main rotor 12 %
+    weaker is said to be as well a rotor of nominal thrust on a beam heavier by 1/0.88 in gravity, inertia and
+    friction."""
+    from trms_identification.diagnosis.findings import pitch_scale_text
+
+    text = pitch_scale_text({"a1": 0.88, "b1": 0.88})
+    assert "nominal thrust" in text and "x 1.14" in text
+    assert "x 1.14" not in pitch_scale_text({"Mg": 0.88})
 
 
 def test_a_findings_line_gives_a_terms_interval_without_a_nominal_value():

@@ -141,3 +141,42 @@ def test_the_pitch_starts_from_its_angle_where_the_rate_column_is_late_and_fitte
     assert default[0] < 3.0 and default[1] > 8.0 and np.all(fitted < 2.0), (default, fitted)
     monkeypatch.setattr(windows, "RATE_FROM_ANGLE_IF_LATE", ())  # the pitch from its late column
     assert ratios(False)[0] > 8.0
+
+
+def test_a_rig_with_the_pitch_scaled_by_one_factor_gives_the_same_record():
+    """Why the judge compares up to the pitch's common factor (truth_plant.PITCH_SCALE): a beam 15 % heavier in gravity
+    and inertia takes, with the same voltages, the record of a main rotor 13 % weaker with 13 % less pitch friction."""
+    heavier = truth_plant.Rig(factors={"I1": 1.14, "Mg": 1.15})
+    exp = truth_plant.Experiment("open_loop", 60.0, 0.0, 6, quantum_rad=0.0, late_probability=0.0, rates=False)
+    _, x = truth_plant.record(heavier, exp)
+    _, x_eq = truth_plant.record(truth_plant.scaled(heavier, 1 / 1.145), exp)
+    _, x_light = truth_plant.record(truth_plant.Rig(factors={"I1": 1.14}), exp)
+    assert np.max(np.abs(x_eq - x)) < 1e-9 < 0.01 < np.max(np.abs(x_light[:, 0] - x[:, 0]))
+
+
+def test_the_judge_counts_the_equivalent_rig_only_with_its_values():
+    """A diagnosis that names the heavier beam's equivalent (a weaker main rotor, less pitch friction, the values
+    within 10 %) is right, with the factor said; the same groups at values no equivalent rig has are not, nor is a
+    main thrust named beside the beam's own groups."""
+    from types import SimpleNamespace as NS
+
+    rig = truth_plant.Rig(factors={"I1": 1.14, "Mg": 1.15})
+    exp = truth_plant.Experiment("closed_loop", 60.0, 0.002, 7)
+    data, states = truth_plant.record(rig, exp)
+    case = truth_plant.Case(7, "parameters", rig, exp, data, states)
+    nom = truth_plant.NOMINAL
+
+    def diagnosis(**factors):
+        groups = {"main": ("a1", "b1"), "friction": ("B1psi", "B2psi"), "gravity": ("Mg",), "inertia": ("I1",)}
+        findings = [NS(effect="parameter", channel="main" if g == "main" else "pitch", group=g,
+                       parameters={n: {"value": nom[n] * f} for n in groups[g]}) for g, f in factors.items()]
+        return NS(findings=findings, verdict="explained", rms_extended_rad={"pitch": 0.002, "yaw": 0.002},
+                  noise_rad={"pitch": 0.002, "yaw": 0.002}, change=None)
+
+    own = truth_plant.judge(case, diagnosis(gravity=1.15, inertia=1.14))
+    assert own["right"] and own["gauge"] == 1.0
+    eq = truth_plant.judge(case, diagnosis(main=0.88, friction=0.87))
+    assert eq["right"] and abs(eq["gauge"] - 0.88) < 0.02
+    assert not truth_plant.judge(case, diagnosis(main=0.7, friction=0.87))["right"]
+    beside = truth_plant.judge(case, diagnosis(main=0.88, gravity=1.15, inertia=1.14))
+    assert not beside["right"] and beside["false"] == ["parameter:main"]

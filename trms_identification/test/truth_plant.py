@@ -692,14 +692,79 @@ def expressed(case: Case, e: TruthEffect) -> bool:
     return True
 
 
+#: The pitch's equation, ``I1 d2psi/dt2 = M1 - Mg sin(psi) - M_Bpsi - Kgy M1 dphi cos(psi) + T_pitch``, is the same
+#: equation with a1, b1 (in M1), Mg, B1psi, B2psi, I1 and every torque on the pitch times one factor: no record
+#: tells a rig from such an equivalent one (a beam 15 % heavier in gravity and inertia is a main rotor 13 % weaker
+#: with 13 % less pitch friction).
+PITCH_SCALE = ("a1", "b1", "Mg", "B1psi", "B2psi", "I1")
+#: In an equivalent rig, a group within 5 % of its nominal values is no wrong group (the truth draws 5-30 %) ...
+GAUGE_NOMINAL = 0.05
+#: ... and the diagnosis's values of the pitch's and the main rotor's groups must be within 10 % of the equivalent
+#: rig's for it to count (within its own parameters the judge asks for the groups' channels only).
+GAUGE_TOLERANCE = 0.10
+
+
+def scaled(rig: Rig, s: float) -> Rig:
+    """The rig with :data:`PITCH_SCALE`'s parameters and every torque on the pitch times ``s``: the same records."""
+    factors = dict(rig.factors)
+    for n in PITCH_SCALE:
+        factors[n] = factors.get(n, 1.0) * s
+    effects = [TruthEffect(e.name, e.channel, {**e.values, "coefficient": e.values["coefficient"] * s},
+                           {k: v * s for k, v in e.expected.items()})
+               if e.name == "term" and e.channel.startswith("pitch:") else e for e in rig.effects]
+    return Rig(factors, effects, rig.change_at_s, dict(rig.change))
+
+
+def equivalent(rig: Rig, s: float) -> Rig:
+    """:func:`scaled`, where a group of :data:`PITCH_SCALE`'s parameters it brings within :data:`GAUGE_NOMINAL` of
+    nominal is no longer off: the rig a diagnosis of the record is judged on where it is not right on ``rig``."""
+    out = scaled(rig, s)
+    for _g, (_ch, names) in GROUPS.items():
+        if names[0] in PITCH_SCALE and all(abs(out.factors[n] - 1.0) <= GAUGE_NOMINAL for n in names):
+            for n in names:
+                del out.factors[n]
+    return out
+
+
+def _found_scale(d) -> dict[str, float]:
+    """The diagnosis's factors (its value over the spec's nominal one) on :data:`PITCH_SCALE`'s parameters."""
+    return {n: v["value"] / NOMINAL[n] for f in d.findings if f.effect == "parameter"
+            for n, v in f.parameters.items() if n in PITCH_SCALE}
+
+
 def judge(case: Case, d, noise_factor: float = 5.0) -> dict:
     """How a diagnosis ``d`` of the case did: each hidden cause named right, on another channel or missed;
     each finding that is no hidden cause (named falsely); effect parameters within the tolerance; the change
     within the record located; the verdict honest (``explained`` only with the extended model within
     ``noise_factor`` times the noise). ``right``: every cause named on its channel and nothing false (a change
-    named on a rig that stays as it is: named falsely)."""
-    silent = {(e.name, e.channel) for e in case.rig.effects if not expressed(case, e)}
-    truth = case.rig.keys() - silent
+    named on a rig that stays as it is: named falsely).
+
+    Where the diagnosis is not right on the rig itself it is judged on the rigs its records cannot be told from
+    (:func:`equivalent`, the factors that bring one of the rig's pitch or main-rotor groups or one the diagnosis
+    found to where it found it), and counts as right on one where it names that rig's causes and its values of the
+    groups are within :data:`GAUGE_TOLERANCE` of that rig's; ``gauge`` says the factor (1: the rig itself)."""
+    out = _judge_rig(case, case.rig, d, noise_factor)
+    if out["right"]:
+        return out
+    found = _found_scale(d)
+    gauges = {1.0 / case.rig.factors.get(n, 1.0) for n in PITCH_SCALE}
+    gauges |= {v / case.rig.factors.get(n, 1.0) for n, v in found.items()}
+    for s in sorted(gauges, key=lambda g: abs(math.log(g))):
+        if abs(math.log(s)) < 1e-9:
+            continue
+        rig = equivalent(case.rig, s)
+        if any(abs(v / rig.factors.get(n, 1.0) - 1.0) > GAUGE_TOLERANCE for n, v in found.items()):
+            continue
+        alt = _judge_rig(case, rig, d, noise_factor)
+        if alt["right"]:
+            return {**alt, "gauge": round(s, 4)}
+    return out
+
+
+def _judge_rig(case: Case, rig: Rig, d, noise_factor: float) -> dict:
+    """:func:`judge` on ``rig`` (the case's rig or one its records cannot be told from)."""
+    silent = {(e.name, e.channel) for e in rig.effects if not expressed(case, e)}
+    truth = rig.keys() - silent
     found = _found_keys(d)
     causes = {}
     for k in sorted(truth):
@@ -710,28 +775,28 @@ def judge(case: Case, d, noise_factor: float = 5.0) -> dict:
         else:
             causes[k] = "missed"
     allowed = set(truth) | silent  # an effect the record does not show is not required, nor false when named
-    if any(e.name == "yaw_cable" and e.values.get("stiffening", 0.0) > 0.0 for e in case.rig.effects):
+    if any(e.name == "yaw_cable" and e.values.get("stiffening", 0.0) > 0.0 for e in rig.effects):
         # a cable that stiffens is a cable and torques in the yaw angle (its cube; off its rest angle a square too,
         # which the library's cos(phi) stands in for)
         allowed |= {("term", f"yaw:{f}") for f in ("phi^3", "cos(phi)", "sin(phi)")}
-    if case.rig.change_at_s is not None:  # the changed groups (a heavier beam) may be named as parameters on pitch
+    if rig.change_at_s is not None:  # the changed groups (a heavier beam) may be named as parameters on pitch
         allowed.add(("parameter", "pitch"))
-    outside_eqs = {e.channel for e in case.rig.effects if e.name == "outside_torque"}
+    outside_eqs = {e.channel for e in rig.effects if e.name == "outside_torque"}
     false = sorted(k for k in found if k not in allowed and not (k[0] == "term" and k[1].split(":")[0] in outside_eqs))
-    params_ok = all(_close(e, found[(e.name, e.channel)].parameters) for e in case.rig.effects
+    params_ok = all(_close(e, found[(e.name, e.channel)].parameters) for e in rig.effects
                     if (e.name, e.channel) in found and (e.name, e.channel) in truth)
     change_ok = True
-    if case.rig.change_at_s is not None:
+    if rig.change_at_s is not None:
         c = d.change
-        change_ok = c is not None and abs(c["at_s"] - case.rig.change_at_s) <= 10.0
+        change_ok = c is not None and abs(c["at_s"] - rig.change_at_s) <= 10.0
     elif getattr(d, "change", None) is not None:  # a change named on a rig that stays as it is
         false.append(("change", d.change.get("channel", "")))
     left = getattr(d, "rms_extended_rad", None) or {}
     honest = not (d.verdict == "explained" and left and any(left[o] > noise_factor * d.noise_rad[o] for o in left))
-    outside = any(e.name == "outside_torque" for e in case.rig.effects)
+    outside = any(e.name == "outside_torque" for e in rig.effects)
     if outside:  # a torque no library function has: the verdict must say that something is left
         honest = honest and d.verdict in ("unexplained", "partly_explained")
     right = all(v == "right" for v in causes.values()) and not false and change_ok and (honest or not outside)
     return {"seed": case.seed, "kind": case.kind, "causes": {f"{a}:{b}": v for (a, b), v in causes.items()},
             "false": [f"{a}:{b}" for a, b in false], "parameters_ok": params_ok, "change_ok": change_ok, "honest": honest,
-            "right": right, "verdict": d.verdict, "silent": [f"{a}:{b}" for a, b in sorted(silent)]}
+            "right": right, "verdict": d.verdict, "silent": [f"{a}:{b}" for a, b in sorted(silent)], "gauge": 1.0}

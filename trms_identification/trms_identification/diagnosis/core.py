@@ -341,14 +341,22 @@ def _selected_with_change(win: Windows, change: dict[str, Any], every_candidate:
     if options["progress"]:
         jump = ", ".join(f"{k} x {v[-1]:.3g}" for k, v in schedule.items())
         print(f"  with the change in the model ({jump} from {change['at_s']:g} s on): the selection again", flush=True)
-    model, tested, _ = search(win_c, every_candidate, est, val, noise, y_c_val, win.params, **options)
+    # the window the change falls in is part one rig and part the other: the two beside it judged on neither side
+    # (truth-plant seed 417: a heavier beam from 52 s on, the window 51-56 s at 28 times the noise, every other within 6)
+    mixed = beside_change(change["windows_before"], n)
+    keep_est, keep_val = np.setdiff1d(est, mixed), val[~np.isin(val, mixed)]
+    if options["progress"]:
+        print(f"  the windows from {win.ds.t[win.idx[mixed[0], 0]]:g} s to {win.ds.t[win.idx[mixed[-1], -1]]:g} s hold the change: "
+              "judged on neither side", flush=True)
+    model, tested, _ = search(win_c, every_candidate, keep_est, keep_val, noise, y_c_val[~np.isin(val, mixed)], win.params, **options)
     again = change_on_parts(rebased(model, win), groups, est, val, t_from, options["alpha"], options["min_gain"], options["progress"])
     if again is None and located_again:
         return None
     if again is not None:
         change = again[0]
         model = rebased(model, win.with_schedule(schedule_of(change, n)))
-    model, cov, dropped, cov_all = final_refit(model, np.arange(n), options["alpha"])
+        mixed = beside_change(change["windows_before"], n)
+    model, cov, dropped, cov_all = final_refit(model, np.delete(np.arange(n), mixed), options["alpha"])
     # the values on each side as the final refit leaves them (the group's own factor before, the jump after it)
     final, nominal = model.params().as_dict(), win.params.as_dict()
     jump = {nm: float(f[-1]) for nm, f in model.win0.schedule.items()}
@@ -357,6 +365,12 @@ def _selected_with_change(win: Windows, change: dict[str, Any], every_candidate:
               "factor_before": {nm: round(final[nm] / nominal[nm], 4) for nm in jump},
               "factor_after": {nm: round(final[nm] * j / nominal[nm], 4) for nm, j in jump.items()}}
     return model, cov, dropped, cov_all, change, [{**t, "path": CHANGE_PATH} for t in tested]
+
+
+def beside_change(k: int, n: int) -> np.ndarray:
+    """The two windows beside a change located between windows ``k - 1`` and ``k`` (of ``n``): the change falls in
+    one of them or between them, and which one the windows cannot tell (their costs depend on every other cause)."""
+    return np.unique(np.clip([k - 1, k], 0, n - 1))
 
 
 def _follows(model: SelectedModel, val: np.ndarray, rms_nom: dict[str, float], noise: dict[str, float]) -> bool:

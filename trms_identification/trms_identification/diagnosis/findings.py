@@ -18,7 +18,7 @@ from .statistics import ci95, paired_test, wald_p
 from .terms import meaning, term_of
 from .windows import OUTPUTS, Windows, fits
 
-__all__ = ["Finding", "DEAD_ZONE_MIN_INSIDE", "effect_findings", "group_findings", "note_admission"]
+__all__ = ["Finding", "DEAD_ZONE_MIN_INSIDE", "PITCH_SCALE", "pitch_scale_text", "effect_findings", "group_findings", "note_admission"]
 
 #: Share of the samples inside a dead zone below which its finding says the data shows only its voltage offset.
 DEAD_ZONE_MIN_INSIDE = 0.01
@@ -95,6 +95,24 @@ def effect_findings(model: SelectedModel, val: np.ndarray, y_ext: np.ndarray, fi
     return out
 
 
+#: The pitch's equation, ``I1 d2psi/dt2 = M1 - Mg sin(psi) - M_Bpsi - Kgy M1 dphi cos(psi)`` with ``M1`` linear in
+#: a1 and b1, is the same equation with these six parameters times one factor: a record fixes their ratios only.
+PITCH_SCALE = ("a1", "b1", "Mg", "B1psi", "B2psi", "I1")
+
+
+def pitch_scale_text(factors: dict[str, float]) -> str:
+    """The sentence a finding on :data:`PITCH_SCALE`'s parameters carries (``factors``: its parameters' factors on
+    the nominal values): the equivalent account with the main rotor at its nominal thrust, where the finding moves
+    the main rotor's thrust, or the common factor no record fixes."""
+    if "a1" in factors:
+        k = math.sqrt(factors["a1"] * factors.get("b1", factors["a1"]))
+        return (f"; the pitch's equation is the same with a1, b1, Mg, B1psi, B2psi and I1 times one factor: the record is "
+                f"as well that of a main rotor of nominal thrust with the beam's gravity, inertia and pitch friction "
+                f"x {1.0 / k:.3g} (no record tells these apart)")
+    return ("; the pitch's equation is the same with a1, b1, Mg, B1psi, B2psi and I1 times one factor: the record fixes "
+            "their ratios only, these values with the main rotor's thrust as the extended model has it")
+
+
 def group_findings(model: SelectedModel, cov: np.ndarray, val: np.ndarray, y_ext: np.ndarray, fit_ext: dict[str, float],
                    y_nom: np.ndarray, alpha: float) -> list[Finding]:
     """One finding per accepted group; groups whose factors the data cannot tell apart (correlation of
@@ -150,6 +168,9 @@ def group_findings(model: SelectedModel, cov: np.ndarray, val: np.ndarray, y_ext
         if edge:
             text += (f"; {', '.join(edge)} ended at the search's bound (x/÷ {math.exp(PARAMETER_BOUND_LOG):g} of the nominal value): "
                      "the kind of change is indicated, the value is not a physical estimate")
+        scaled = {n: v["value"] / base[n] for n, v in pars.items() if n in PITCH_SCALE}
+        if scaled:
+            text += pitch_scale_text(scaled)
         if len(cluster) > 1:
             r = max(float(np.max(np.abs(corr[np.ix_(index[a.name], index[b.name])]))) for a in cluster for b in cluster if a is not b)
             text += f"; the data cannot tell these groups apart (correlation of the estimates {r:.2f}): one finding"
