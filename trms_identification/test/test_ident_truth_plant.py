@@ -82,8 +82,11 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: offset and a weaker tail rotor, accepted over both folds and then dropped by the elimination's test over the
 #: validation windows alone (selection.eliminate); 389 (of the same set, the record the next change was made from):
 #: a clean closed-loop record whose pitch rate column is 26 ms late, named a main thrust 3 % high from it (the pitch
-#: now starts from its angle: windows.RATE_FROM_ANGLE_IF_LATE).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288, 389)
+#: now starts from its angle: windows.RATE_FROM_ANGLE_IF_LATE); 417: a heavier beam from 52 s on beside a pitch
+#: friction 20 % low, the friction found once the two windows beside the change are judged on neither side
+#: (core.beside_change); 325: a beam 15 % heavier in gravity and inertia, named as its equivalent (a main rotor 12 %
+#: weaker, less pitch friction: truth_plant.equivalent).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288, 325, 389, 417)
 KNOWN_MISSES: dict[int, str] = {}
 
 
