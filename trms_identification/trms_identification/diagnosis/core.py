@@ -337,18 +337,18 @@ def _selected_with_change(win: Windows, change: dict[str, Any], every_candidate:
     n = win.starts.size
     schedule = schedule_of(change, n)
     win_c = win.with_schedule(schedule)
-    y_c_val = win_c.simulate([], 1, val)[0]
     if options["progress"]:
         jump = ", ".join(f"{k} x {v[-1]:.3g}" for k, v in schedule.items())
         print(f"  with the change in the model ({jump} from {change['at_s']:g} s on): the selection again", flush=True)
     # the window the change falls in is part one rig and part the other: the two beside it judged on neither side
     # (truth-plant seed 417: a heavier beam from 52 s on, the window 51-56 s at 28 times the noise, every other within 6)
     mixed = beside_change(change["windows_before"], n)
-    keep_est, keep_val = np.setdiff1d(est, mixed), val[~np.isin(val, mixed)]
+    keep_est, keep_val = est[~np.isin(est, mixed)], val[~np.isin(val, mixed)]
     if options["progress"]:
         print(f"  the windows from {win.ds.t[win.idx[mixed[0], 0]]:g} s to {win.ds.t[win.idx[mixed[-1], -1]]:g} s hold the change: "
               "judged on neither side", flush=True)
-    model, tested, _ = search(win_c, every_candidate, keep_est, keep_val, noise, y_c_val[~np.isin(val, mixed)], win.params, **options)
+    y_c_val = win_c.simulate([], 1, keep_val)[0]
+    model, tested, _ = search(win_c, every_candidate, keep_est, keep_val, noise, y_c_val, win.params, **options)
     again = change_on_parts(rebased(model, win), groups, est, val, t_from, options["alpha"], options["min_gain"], options["progress"])
     if again is None and located_again:
         return None

@@ -68,10 +68,11 @@ def angle_rate(ds: Dataset, i: int) -> np.ndarray:
     return signal.savgol_filter(ds.y[:, i], 21, 2, deriv=1, delta=ds.dt)
 
 
-def rate_lag_s(ds: Dataset, i: int, max_lag_s: float = 0.05) -> float:
-    """How late (s, negative: early) output i's rate column is behind its angle's derivative: the lag of their
-    cross-correlation's peak within +-``max_lag_s``, refined between samples by a parabola."""
-    a = angle_rate(ds, i)
+def rate_lag_s(ds: Dataset, i: int, max_lag_s: float = 0.05, angle: np.ndarray | None = None) -> float:
+    """How late (s, negative: early) output i's rate column is behind its angle's derivative (``angle``: that
+    derivative where it has been taken, :func:`angle_rate`): the lag of their cross-correlation's peak within
+    +-``max_lag_s``, refined between samples by a parabola."""
+    a = angle_rate(ds, i) if angle is None else angle
     c = np.asarray(ds.extras[f"{OUTPUTS[i]}_rate"], float)
     a, c = a - a.mean(), c - c.mean()
     k_max, n = max(2, round(max_lag_s / ds.dt)), a.size
@@ -104,12 +105,14 @@ class Windows:
         for i, name in enumerate(OUTPUTS):
             col = f"{name}_rate"
             column = col in ds.extras and np.all(np.isfinite(ds.extras[col]))
-            if column and name in RATE_FROM_ANGLE_IF_LATE and n > 21 and rate_lag_s(ds, i) > RATE_LAG_S:
-                column = False
+            angle = None  # the angle's derivative, taken once where the column's lag is measured
+            if column and name in RATE_FROM_ANGLE_IF_LATE and n > 21:
+                angle = angle_rate(ds, i)
+                column = not rate_lag_s(ds, i, angle=angle) > RATE_LAG_S
             if column:  # the rig's rate, smoothed by a local line
                 rate[name] = signal.savgol_filter(ds.extras[col], 11, 1)
             else:  # from the angle: a local parabola's slope
-                rate[name] = angle_rate(ds, i)
+                rate[name] = angle_rate(ds, i) if angle is None else angle
             self.rate_source[name] = "column" if column else "angle"
         self.rate = rate
         idx = self.starts[:, None] + np.arange(self.L)[None, :]
