@@ -49,6 +49,19 @@ def test_a_mass_put_on_the_beam_moves_its_gravity_and_its_inertia_together(excit
         assert change["factor_after"][name] / change["factor_before"][name] == pytest.approx(factor, rel=0.05)
 
 
+def test_the_groups_whose_change_passes_are_compared_at_their_refined_values():
+    """A mass put on the beam at 67 s of 120 s in open loop (gravity x 1.29, inertia x 1.11): the beam's load and
+    the pitch inertia alone both pass. At their grid values the pitch inertia's split explained the validation
+    windows best (before 2026-12-24 it was taken: an inertia 16 % lower after a mass went on); refined on each side's estimation windows
+    first (the beam's load has a grid twice as coarse, on two factors), the beam's load does."""
+    found = _located(truth_plant.Rig(change_at_s=67.0, change={"Mg": 1.29, "I1": 1.11}), "open_loop", 7)
+    assert found is not None
+    change, _split = found
+    assert change["group"] == "beam_load" and abs(change["at_s"] - 67.0) <= 5.0, change
+    assert change["factor_after"]["Mg"] / change["factor_before"]["Mg"] == pytest.approx(1.29, rel=0.05)
+    assert change["factor_after"]["I1"] / change["factor_before"]["I1"] == pytest.approx(1.11, rel=0.07)
+
+
 @pytest.mark.parametrize("excitation", ["open_loop", "closed_loop"])
 def test_a_rig_that_stays_as_it_is_has_no_change(excitation):
     assert _located(truth_plant.Rig(), excitation, 7) is None

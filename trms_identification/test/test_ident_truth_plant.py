@@ -85,8 +85,10 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: now starts from its angle: windows.RATE_FROM_ANGLE_IF_LATE); 417: a heavier beam from 52 s on beside a pitch
 #: friction 20 % low, the friction found once the two windows beside the change are judged on neither side
 #: (core.beside_change); 325: a beam 15 % heavier in gravity and inertia, named as its equivalent (a main rotor 12 %
-#: weaker, less pitch friction: truth_plant.equivalent).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288, 325, 389, 417)
+#: weaker, less pitch friction: truth_plant.equivalent); 373: a heavier beam from 75 s on (gravity x 1.39, inertia x
+#: 1.14) beside a pitch sensor's offset, located as the beam's load once the splits that pass are compared refined
+#: (change._refined_cost; the gravity alone's finer grid had won, and a main thrust drift took the inertia's part).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288, 325, 373, 389, 417)
 KNOWN_MISSES: dict[int, str] = {}
 
 
@@ -183,3 +185,32 @@ def test_the_judge_counts_the_equivalent_rig_only_with_its_values():
     assert not truth_plant.judge(case, diagnosis(main=0.7, friction=0.87))["right"]
     beside = truth_plant.judge(case, diagnosis(main=0.88, gravity=1.15, inertia=1.14))
     assert not beside["right"] and beside["false"] == ["parameter:main"]
+
+
+@pytest.mark.suite
+def test_a_drift_that_saturates_is_one_cause_and_a_rotor_weaker_from_the_start_beside_a_drift_two():
+    """A main rotor warming up, 30 % down with a time constant of 120 s over a 180 s closed-loop record, is a line and
+    a constant over the record: named one drift that saturates (its initial slope and time constant found), not a
+    linear drift beside a main thrust gain. A main rotor 12 % weak from the start beside a drift that hardly
+    saturates (time constant 1000 s) keeps its thrust gain: a drift starts from the nominal thrust."""
+    exp = truth_plant.Experiment("closed_loop", 180.0, 0.002, 7)
+
+    texts = {}
+
+    def named(rig):
+        data, _ = truth_plant.record(rig, exp)
+        d = diagnose(data)  # sees the data only
+        texts.update({(f.effect, f.channel): f.evidence for f in d.findings})
+        return {(f.effect, f.channel): {k: v["value"] for k, v in f.parameters.items()} for f in d.findings}
+
+    warm = truth_plant.TruthEffect("thrust_drift", "main", {"loss": -0.3, "time_constant_s": 120.0})
+    found = named(truth_plant.Rig(effects=[warm]))
+    assert set(found) == {("thrust_drift", "main")}, found
+    assert "levelling off with a time constant of" in texts[("thrust_drift", "main")], texts
+    drift = found[("thrust_drift", "main")]
+    assert abs(drift["drift_per_min"] / (-0.3 / 120.0 * 60.0) - 1.0) < 0.1, drift  # the slope at the start, 1/min
+    assert abs(60.0 / drift["saturation_per_min"] / 120.0 - 1.0) < 0.2, drift  # its time constant, s
+    slow = truth_plant.TruthEffect("thrust_drift", "main", {"loss": -0.5, "time_constant_s": 1000.0})
+    found = named(truth_plant.Rig(factors={"a1": 0.88, "b1": 0.88}, effects=[slow]))
+    assert set(found) == {("thrust_drift", "main"), ("parameter", "main")}, found
+    assert abs(found[("parameter", "main")]["a1"] / truth_plant.NOMINAL["a1"] - 0.88) < 0.03, found

@@ -657,12 +657,16 @@ PARAMETER_TOLERANCE = 0.25
 TERM_TOLERANCE = 0.3  # a missing term's coefficient (with its sign)
 
 
-def _close(truth: TruthEffect, found: dict[str, dict]) -> bool:
+def _close(truth: TruthEffect, found: dict[str, dict], duration_s: float) -> bool:
     """Every parameter the truth has an expected value for within :data:`PARAMETER_TOLERANCE` of it (a term's
-    coefficient within :data:`TERM_TOLERANCE`)."""
+    coefficient within :data:`TERM_TOLERANCE`). A thrust drift is judged by its mean slope over the record
+    (``duration_s``, s): a drift found saturating (``saturation_per_min``) by the mean slope of its own form."""
     tol = TERM_TOLERANCE if truth.name == "term" else PARAMETER_TOLERANCE
     for name, want in truth.expected.items():
         got = found.get(name, {}).get("value")
+        k = found.get("saturation_per_min", {}).get("value") if name == "drift_per_min" else None
+        if got is not None and k:  # initial slope r (1/min), rate k (1/min): a change r / k (1 - exp(-k T)) over T
+            got = got / k * -math.expm1(-k * duration_s / 60.0) / (duration_s / 60.0)
         if got is None or abs(got - want) > tol * abs(want):
             return False
     return True
@@ -783,7 +787,7 @@ def _judge_rig(case: Case, rig: Rig, d, noise_factor: float) -> dict:
         allowed.add(("parameter", "pitch"))
     outside_eqs = {e.channel for e in rig.effects if e.name == "outside_torque"}
     false = sorted(k for k in found if k not in allowed and not (k[0] == "term" and k[1].split(":")[0] in outside_eqs))
-    params_ok = all(_close(e, found[(e.name, e.channel)].parameters) for e in rig.effects
+    params_ok = all(_close(e, found[(e.name, e.channel)].parameters, case.experiment.duration_s) for e in rig.effects
                     if (e.name, e.channel) in found and (e.name, e.channel) in truth)
     change_ok = True
     if rig.change_at_s is not None:

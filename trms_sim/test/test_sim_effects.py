@@ -125,6 +125,11 @@ def test_yaw_cable_gives_a_finite_yaw_and_the_stopper_a_bound():
 def test_drift_offset_and_cross_coupling():
     drift = simulate(const(1.0, 0.0, 12000), DT, lock_yaw=True, effects=[ThrustDrift("main", 0.1)])
     assert np.sin(drift.pitch[-1]) == pytest.approx(1.2 * np.sin(equilibrium_pitch_locked_yaw(1.0)), rel=0.02)  # 1 + 0.1 x 2 min
+    # a drift that saturates: the same slope at the start, 1 + 0.1 / 1 (1 - exp(-2)) after 2 min at 1 per minute
+    warm = simulate(const(1.0, 0.0, 12000), DT, lock_yaw=True, effects=[ThrustDrift("main", 0.1, saturation_per_min=1.0)])
+    assert np.sin(warm.pitch[-1]) == pytest.approx((1.0 + 0.1 * (1.0 - np.exp(-2.0))) * np.sin(equilibrium_pitch_locked_yaw(1.0)), rel=0.02)
+    assert ThrustDrift("main", 0.1, saturation_per_min=1.0).change_over(120.0) == pytest.approx(0.1 * (1.0 - np.exp(-2.0)))
+    assert ThrustDrift("main", 0.1).change_over(120.0) == pytest.approx(0.2)
     off = simulate(const(1.0, 0.0, 300), DT, effects=[SensorOffset("pitch", 0.05)])
     assert np.allclose(off.pitch - off.x[:, 0], 0.05)
     nominal = simulate(const(1.0, 0.0, 3000), DT, lock_pitch=True)

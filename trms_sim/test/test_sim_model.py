@@ -159,6 +159,8 @@ def test_an_effect_adds_a_term_without_touching_the_nominal_equations():
     lambda: [DeadZone("main", 0.3), Backlash("tail", np.linspace(0.1, 1.0, 4)), InputDelay("both", 0.1), CrossCoupling(1.4),
              SensorOffset("pitch", 0.1)],
     lambda: [YawCable(0.05, 0.1), YawCable(0.02, -0.4), ThrustDrift("tail", np.linspace(-0.3, 0.3, 4))],
+    lambda: [ThrustDrift("main", np.linspace(-0.3, 0.3, 4), saturation_per_min=np.array([0.0, 0.5, 1.0, 3.0])),
+             ThrustDrift("tail", 0.2, 10.0, saturation_per_min=2.0)],
 ])
 def test_the_compiled_kernel_runs_the_vocabularys_effects_as_the_array_code_does(make):
     rng = np.random.default_rng(1)

@@ -31,7 +31,8 @@ import numpy as np
 from .errors import ParameterFileError
 
 __all__ = ["Effect", "ParameterSpec", "EFFECTS", "register_effect", "validate_effects", "build_effects", "effects_spec", "DeadZone",
-           "ThrustAsymmetry", "Backlash", "InputDelay", "YawCable", "YawStopper", "ThrustDrift", "SensorOffset", "CrossCoupling"]
+           "ThrustAsymmetry", "Backlash", "InputDelay", "YawCable", "YawStopper", "ThrustDrift",
+           "SaturatingThrustDrift", "SensorOffset", "CrossCoupling"]
 
 
 @dataclass(frozen=True)
@@ -432,21 +433,33 @@ class YawStopper(Effect):
 
 @register_effect
 class ThrustDrift(Effect):
-    """A rotor's torque drifts linearly in time: factor ``1 + drift_per_min * t / 60`` (heating)."""
+    """A rotor's torque drifts in time (heating): factor ``1 + drift_per_min * t / 60``, linear; with
+    ``saturation_per_min`` k > 0 it saturates, ``1 + drift_per_min / k * (1 - exp(-k t / 60))`` (a motor warming
+    up to its running temperature: the same slope at the start, a time constant of 60 / k s)."""
 
     name = "thrust_drift"
     CHANNELS = ("main", "tail")
     PARAMETERS = _specs(drift_per_min=ParameterSpec("1/min", (-0.5, 0.5), _grid(np.linspace(-0.3, -0.03, 6), np.linspace(0.03, 0.3, 6)),
                                                  0.0, 0.02))
 
-    def __init__(self, channel: str, drift_per_min: Any, time_offset_s: Any = 0.0) -> None:
+    def __init__(self, channel: str, drift_per_min: Any, time_offset_s: Any = 0.0, saturation_per_min: Any = 0.0) -> None:
         self.channel, self.i = channel, _rotor(channel)
         self.drift_per_min = _value(drift_per_min, "drift_per_min", -0.5, 0.5)
         # plant time of the simulation's t = 0 (a window of a longer record starts later), s
         self.time_offset_s = _value(time_offset_s, "time_offset_s", 0.0, 1e7)
+        self.saturation_per_min = _value(saturation_per_min, "saturation_per_min", 0.0, 60.0)
+
+    def _drift_time(self, s: Any) -> Any:
+        """Plant time ``s`` (s) as the drift sees it: ``s`` for a linear drift, ``(1 - exp(-k s)) / k`` (k in 1/s)
+        for one that saturates."""
+        k = np.asarray(self.saturation_per_min, dtype=float) / 60.0
+        if not np.any(k > 0):
+            return s
+        out = np.where(k > 0, -np.expm1(-k * s) / np.where(k > 0, k, 1.0), s)
+        return float(out) if np.ndim(out) == 0 else out
 
     def rotor_gains(self, tau1: Any, tau2: Any, t: float) -> tuple[Any, Any]:
-        g = 1.0 + self.drift_per_min * (t + self.time_offset_s) / 60.0
+        g = 1.0 + self.drift_per_min * self._drift_time(t + self.time_offset_s) / 60.0
         g = max(g, 0.05) if _is_scalar(g) else np.maximum(g, 0.05)
         return (g, 1.0) if self.i == 0 else (1.0, g)
 
@@ -454,10 +467,27 @@ class ThrustDrift(Effect):
         out = {"channel": self.channel, "drift_per_min": _out(self.drift_per_min)}
         if np.any(np.asarray(self.time_offset_s) != 0):
             out["time_offset_s"] = _out(self.time_offset_s)
+        if np.any(np.asarray(self.saturation_per_min) != 0):
+            out["saturation_per_min"] = _out(self.saturation_per_min)
         return out
 
+    def change_over(self, duration_s: float) -> Any:
+        """The factor's change over the first ``duration_s`` seconds (a fraction: -0.1 is 10 % less thrust)."""
+        return self.drift_per_min * self._drift_time(float(duration_s)) / 60.0
+
     def kernel_terms(self) -> dict[str, Any]:
-        return {f"drift_{self.channel}": np.asarray(self.drift_per_min) / 60.0, f"drift_offset_{self.channel}": self.time_offset_s}
+        return {f"drift_{self.channel}": np.asarray(self.drift_per_min) / 60.0, f"drift_offset_{self.channel}": self.time_offset_s,
+                f"drift_saturation_{self.channel}": np.asarray(self.saturation_per_min) / 60.0}
+
+
+class SaturatingThrustDrift(ThrustDrift):
+    """:class:`ThrustDrift` with its saturation fitted too (not in the registry: a parameter file names
+    ``thrust_drift`` with ``saturation_per_min``). The diagnosis tries it where a linear drift sits beside its rotor's
+    thrust gain: a drift that saturates is a line and a constant over a record."""
+
+    PARAMETERS = _specs(drift_per_min=ThrustDrift.PARAMETERS["drift_per_min"],
+                        # no neutral: at 0 it is the linear drift, not no effect
+                        saturation_per_min=ParameterSpec("1/min", (0.0, 6.0), (0.1, 0.3, 0.6, 1.2, 2.4)))
 
 
 @register_effect

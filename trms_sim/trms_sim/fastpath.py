@@ -26,18 +26,21 @@ __all__ = ["available", "batch_nominal", "batch_effects", "batch_windows", "effe
 
 #: Columns of the effect table (one row per experiment) and their neutral values: backward thrust
 #: gains, linear thrust drifts (per s) and their time offsets (s), the cable's stiffness and
-#: stiffness x rest angle (N m/rad, N m), the yaw stop's limit (rad), stiffness and damping, and the
-#: coefficients of the 14 functions of the missing-term library on pitch, then on yaw (N m).
+#: stiffness x rest angle (N m/rad, N m), the yaw stop's limit (rad), stiffness and damping, the
+#: coefficients of the 14 functions of the missing-term library on pitch, then on yaw (N m), and the
+#: drifts' saturation rates (1/s; 0: a linear drift).
 EFFECT_COLUMNS = {"backward_gain_main": 1.0, "backward_gain_tail": 1.0, "drift_main": 0.0, "drift_tail": 0.0,
                   "drift_offset_main": 0.0, "drift_offset_tail": 0.0, "cable_stiffness": 0.0, "cable_stiffness_rest": 0.0,
                   "stop_limit": np.inf, "stop_stiffness": 0.0, "stop_damping": 0.0,
-                  **{f"term_{eq}_{i}": 0.0 for eq in ("pitch", "yaw") for i in range(14)}}
+                  **{f"term_{eq}_{i}": 0.0 for eq in ("pitch", "yaw") for i in range(14)},
+                  "drift_saturation_main": 0.0, "drift_saturation_tail": 0.0}
 #: A table row of no effect.
 NEUTRAL_ROW = np.array(list(EFFECT_COLUMNS.values()), dtype=float)
 #: Where the missing terms' coefficients start in a table row (the order of :data:`trms_sim.terms.TERM_NAMES`).
 TERM_COLUMN = list(EFFECT_COLUMNS).index("term_pitch_0")
 N_TERM_FUNCTIONS = 14
 _COLUMN = {k: j for j, k in enumerate(EFFECT_COLUMNS)}
+_SATURATION_MAIN, _SATURATION_TAIL = _COLUMN["drift_saturation_main"], _COLUMN["drift_saturation_tail"]
 _ADDED = ("cable_stiffness", "cable_stiffness_rest", *(k for k in EFFECT_COLUMNS if k.startswith("term_")))  # these add up
 #: The stages a kernel runs: the nominal equations, with the effects' in-equation terms, and with missing terms too.
 STAGES = ("nominal", "effects", "terms")
@@ -81,8 +84,14 @@ _eq = _inline(bind(equations, _sin=math.sin, _cos=math.cos, _sgn=_sgn))
 def _effect_terms(x, t, e):  # pragma: no cover - compiled; the effects' terms of trms_sim.effects, from the table row e
     g1 = e[0] if x[4] < 0.0 else 1.0
     g2 = e[1] if x[5] < 0.0 else 1.0
-    g1 *= max(1.0 + e[2] * (t + e[4]), 0.05)
-    g2 *= max(1.0 + e[3] * (t + e[5]), 0.05)
+    s1 = t + e[4]
+    s2 = t + e[5]
+    if e[_SATURATION_MAIN] > 0.0:  # a drift that saturates: its time, (1 - exp(-k s)) / k
+        s1 = -math.expm1(-e[_SATURATION_MAIN] * s1) / e[_SATURATION_MAIN]
+    if e[_SATURATION_TAIL] > 0.0:
+        s2 = -math.expm1(-e[_SATURATION_TAIL] * s2) / e[_SATURATION_TAIL]
+    g1 *= max(1.0 + e[2] * s1, 0.05)
+    g2 *= max(1.0 + e[3] * s2, 0.05)
     m_yaw = -e[6] * x[2] + e[7]
     lim = e[8]
     if x[2] > lim or x[2] < -lim:

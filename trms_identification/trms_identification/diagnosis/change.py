@@ -195,8 +195,13 @@ def change_on_parts(model: SelectedModel, groups: list[ParameterGroup], est: np.
     if not passed:
         return None
     # the gains are each against its own group's one value throughout: among those that pass, the split that explains
-    # the validation windows best
-    rel, p, sp = min(passed, key=lambda r: float(r[2].costs(val).sum()))
+    # the validation windows best, each refined on its sides' estimation windows first (the beam's load has a grid
+    # twice as coarse, on two factors, and the gravity alone's finer grid had won over it where a mass put on the
+    # beam raised both: truth-plant seeds 249, 373)
+    if len(passed) > 1:
+        rel, p, sp = min(passed, key=lambda r: _refined_cost(model, r[2].placed(), est, val))
+    else:
+        rel, p, sp = passed[0]
     sp = sp.placed()
     values = model.window().params.as_dict()
     nominal = model.win0.params.as_dict()
@@ -212,19 +217,32 @@ def change_on_parts(model: SelectedModel, groups: list[ParameterGroup], est: np.
     return out, sp
 
 
-def _refined(model: SelectedModel, sp: Split) -> dict[str, np.ndarray]:
+def _refined(model: SelectedModel, sp: Split, fit: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The log factors before and after a placed boundary that has passed its test, each refined on a grid of
     quarter steps around its grid value and fitted on every window of its side (the grid's step would otherwise
-    leave up to half of it to other causes in the model)."""
+    leave up to half of it to other causes in the model), or on the windows ``fit`` of its side."""
     G = grid_of(sp.group)
     step = _step(sp.group)
     local = _points(sp.group, np.linspace(-0.5 * step, 0.5 * step, 5))
-    every = np.arange(sp.C.shape[1])
+    every = np.arange(sp.C.shape[1]) if fit is None else np.sort(np.asarray(fit))
     out = {}
-    for side, v, windows in (("before", sp.vb, every[:sp.k]), ("after", sp.va, every[sp.k:])):
+    for side, v, windows in (("before", sp.vb, every[every < sp.k]), ("after", sp.va, every[every >= sp.k])):
         X = G[v][None, :] + local
+        if not windows.size:
+            out[side] = G[v]
+            continue
         out[side] = X[int(np.argmin(_grid_costs(model, sp.group, windows, X).sum(axis=1)))]
     return out
+
+
+def _refined_cost(model: SelectedModel, sp: Split, est: np.ndarray, val: np.ndarray) -> float:
+    """The validation windows' cost of a placed split with its factors refined on the estimation windows of each
+    side (the windows it places on neither side left out)."""
+    r = _refined(model, sp, est)
+    judged = np.sort(sp.judged(np.asarray(val)))
+    before, after = judged[judged < sp.k], judged[judged >= sp.k]
+    return float(sum(_grid_costs(model, sp.group, w, r[side][None, :]).sum()
+                     for side, w in (("before", before), ("after", after)) if w.size))
 
 
 def _judged_gain(sp: Split, windows: np.ndarray) -> np.ndarray:

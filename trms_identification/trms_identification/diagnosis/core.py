@@ -17,7 +17,7 @@ from .candidates import ParameterGroup, candidates, excited_rotors, parameter_gr
 from .change import change_instead_of_drift, change_on_parts, change_text, schedule_of
 from .findings import Finding, effect_findings, group_findings, note_admission
 from .model import SelectedModel, axis, rebased
-from .selection import eliminate, final_refit, left, polish, readmit, search
+from .selection import eliminate, final_refit, left, polish, readmit, saturating_drift, search
 from .statistics import change_point, noise_level, paired_test
 from .terms import discover, imitated, replace_groups, replace_torque_effects
 from .windows import OUTPUTS, Windows, fits, rms
@@ -236,6 +236,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
             if replaced is not base:
                 model = replaced
     with_terms = model.size > before_terms.size
+    if parameters:
+        model = saturating_drift(model, est, val, progress)  # a drift beside its rotor's thrust gain: one that saturates?
     model, cov, dropped, cov_all = final_refit(model, np.arange(w), alpha)
     if with_terms and not _follows(model, val, rms_nom, noise):
         # refitted on every window, the terms leave a model that runs away where the selection's did not (a

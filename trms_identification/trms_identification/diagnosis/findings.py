@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from trms_sim.effects import DeadZone
+from trms_sim.effects import DeadZone, ThrustDrift
 from trms_sim.params import PARAMETER_UNITS
 
 from .candidates import PARAMETER_BOUND_LOG, ParameterGroup
@@ -82,6 +82,13 @@ def effect_findings(model: SelectedModel, val: np.ndarray, y_ext: np.ndarray, fi
             text += (f"; the {cand.channel} voltage is inside the dead zone in {100 * inside:.2g} % of the samples: the data "
                      f"shows only a voltage offset of {p['threshold_v']:.3g} V (less thrust at the voltages it has), not a threshold; "
                      "a thrust curve that differs at these voltages, or at a single hover a heavier beam, can look the same")
+        if isinstance(eff, ThrustDrift):
+            record_s = float(win.ds.t[-1] - win.ds.t[0])
+            change = float(eff.change_over(record_s))
+            way = "falls" if change < 0 else "rises"
+            text += f"; the {cand.channel} thrust {way} by {abs(100 * change):.2g} % over the record's {record_s:.0f} s"
+            if p.get("saturation_per_min", 0.0) > 0:
+                text += f", levelling off with a time constant of {60.0 / p['saturation_per_min']:.0f} s (a motor warming up)"
         if term is not None:
             eq, fname, c = term
             sd = math.sqrt(max(float(cov_all[first, first]), 0.0)) if cov_all is not None and first < cov_all.shape[0] else None

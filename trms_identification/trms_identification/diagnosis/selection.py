@@ -9,6 +9,7 @@ together on every window (:func:`final_refit`).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from trms_sim.effects import SaturatingThrustDrift
 from trms_sim.params import ModelParams
 
 from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
@@ -24,7 +26,8 @@ from .model import Selected, SelectedModel, axis, with_candidate, with_joint_eff
 from .statistics import clustered_covariance, paired_test, wald_p
 from .windows import OUTPUTS, Windows, explainable, gain, rms
 
-__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", "effect_trial", "pair_trial", "group_trial", "judged_gain",
+__all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", "effect_trial", "pair_trial", "group_trial",
+           "judged_gain", "saturating_drift", "SATURATING_SLOPES",
            "readmit", "polish", "left", "swap", "eliminate", "final_refit", "SWAP_GATE", "PAIR_GAIN"]
 
 #: A pair of groups (:func:`pair_trial`) is accepted only when it removes at least this share of the error it is judged
@@ -500,6 +503,46 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
         if worst is None:
             break
         model = worst[1]
+    return model
+
+
+#: The starting grid of a saturating drift's initial slope, as multiples of the linear drift's slope (a drift that
+#: saturates starts steeper than the line through it), and of its saturation (1/min, time constants 600 s to 25 s).
+SATURATING_SLOPES = (0.8, 1.2, 1.6, 2.2, 3.0)
+
+
+def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, progress: bool = False) -> SelectedModel:
+    """A linear thrust drift beside its own rotor's thrust gain tried as one drift that saturates in their place.
+
+    A motor warming up to its running temperature drifts fast at first and then levels off; over a record that is a
+    line and a constant, so a linear drift is selected with the rotor's thrust gain beside it (truth-plant seed 347:
+    a main thrust 29.5 % down with a time constant of 124 s over a 180 s record, named a drift of -0.074 per minute
+    and a main thrust x 0.96). The drift that saturates, fitted with everything else on ``est`` and the thrust gain at
+    nominal, replaces the two where it explains the validation windows at least as well: the same number of
+    parameters, and one cause where there were two. A rig whose rotor is weaker from the start keeps its thrust gain:
+    a drift starts from the nominal thrust."""
+    for sel in list(model.effects):
+        if sel.cand.effect != "thrust_drift" or sel.cand.cls is SaturatingThrustDrift:
+            continue
+        thrust = [g for g in model.groups if g.name == f"{sel.cand.channel}_thrust"]
+        if not thrust:
+            continue
+        rest = without_all(model, thrust)
+        rest.effects = [s for s in rest.effects if s is not sel]
+        slope = sel.params["drift_per_min"]
+        grids = {"drift_per_min": np.clip(slope * np.array(SATURATING_SLOPES), -0.5, 0.5),
+                 "saturation_per_min": np.array(SaturatingThrustDrift.PARAMETERS["saturation_per_min"].grid)}
+        cand = dataclasses.replace(sel.cand, cls=SaturatingThrustDrift, grids=grids)
+        trial, _ = with_candidate(rest, cand, est)
+        c_model, c_trial = model.cost(val), trial.cost(val)
+        ok = bool(c_trial.sum() <= c_model.sum())
+        if progress:
+            p = trial.effects[-1].params
+            print(f"  {sel.cand.key} with {thrust[0].name} as one drift that saturates (drift_per_min {p['drift_per_min']:.4g}, "
+                  f"saturation_per_min {p['saturation_per_min']:.3g}): validation cost {c_trial.sum():.4g} against "
+                  f"{c_model.sum():.4g}: {'taken' if ok else 'not taken'}", flush=True)
+        if ok:
+            model = trial
     return model
 
 
