@@ -507,7 +507,8 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
 
 
 #: The starting grid of a saturating drift's initial slope, as multiples of the linear drift's slope (a drift that
-#: saturates starts steeper than the line through it), and of its saturation (1/min, time constants 600 s to 25 s).
+#: saturates starts steeper than the line through it); its saturation starts from the grid its class declares
+#: (0.1-2.4 per minute: time constants 600 s to 25 s).
 SATURATING_SLOPES = (0.8, 1.2, 1.6, 2.2, 3.0)
 
 
