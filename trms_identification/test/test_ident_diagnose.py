@@ -15,7 +15,7 @@ from trms_identification.diagnosis.cli import main
 from trms_identification.diagnosis.findings import note_admission
 from trms_identification.diagnosis.fitting import RESIDUAL_CAP, lsq, overrides, residuals
 from trms_identification.diagnosis.report import parameters_text
-from trms_identification.diagnosis.statistics import noise_level, paired_test
+from trms_identification.diagnosis.statistics import few_windows_vouch, noise_level, paired_test
 from trms_identification.diagnosis.windows import ABOVE_NOISE_MIN, Windows, gain, zoh
 from trms_sim import simulate
 from trms_sim.effects import build_effects
@@ -244,6 +244,26 @@ def test_a_finding_accepted_over_two_folds_says_so_in_its_evidence():
     assert "both folds" not in ok.evidence and "both folds" not in other.evidence
 
 
+def test_a_candidate_met_in_a_few_windows_is_vouched_for_by_them_alone():
+    """A yaw stop the beam met in three windows changes too few for the signed-rank test to pass whatever the data
+    (p >= 2^-3 over them); over both folds, every window it changes by ten times the noise's cost of a window or
+    more must improve, at least one in each fold, and what it costs elsewhere stay below one such window. The
+    differences are truth-plant seed 255's (in units of the noise's cost of a window)."""
+    val = np.r_[4283.8, np.zeros(16)]
+    est = np.r_[2184.1, 98.7, -0.13, np.zeros(14)]
+    assert not paired_test(np.r_[val, est])[1] < 0.05 and few_windows_vouch(val, est, 1.0)
+    assert not few_windows_vouch(val, np.r_[2184.1, -98.7, np.zeros(15)], 1.0)  # one changed window worse
+    assert not few_windows_vouch(np.zeros(17), est, 1.0)  # no validation window changed: nothing predicted there
+    assert not few_windows_vouch(val, np.zeros(17), 1.0)  # ... nor in the estimation fold
+    assert not few_windows_vouch(val, np.r_[2184.1, 98.7, -4.0 * np.ones(5), np.zeros(10)], 1.0)  # 20 worse elsewhere
+    assert not few_windows_vouch(val, np.r_[2184.1, 98.7, 50.0, 40.0, np.zeros(13)], 1.0)  # five changed: the rank test's
+    assert not few_windows_vouch(val / 1000.0, est / 1000.0, 1.0)  # within ten times the noise: nothing changed
+    findings = [Finding("yaw_stopper", "yaw", {}, {"yaw": 90.0}, "lower error in 1 of 1 validation windows (p = 0.5)", 0.5)]
+    note_admission(findings, [{"effect": "yaw_stopper", "channel": "yaw", "p_value": 0.054, "folds": 2, "few_windows": True}],
+                   path=1, alpha=0.05)
+    assert "accepted by the few windows it changes" in findings[0].evidence, findings[0].evidence
+
+
 def test_a_term_accepted_over_two_folds_is_not_eliminated_by_one():
     """30 s in windows of 3 s: three validation windows, whose test alone cannot go below p = 0.125. Both
     wrong inertias are accepted over two folds, and both stay: backward elimination judged them by the
@@ -375,6 +395,21 @@ def test_a_batch_row_is_the_simulation_alone_bit_for_bit():
     delay = next(c for c in candidates(case.data) if c.key == "input_delay:both")
     fit = lsq(win, [], windows, [], slots=[(delay, {"delay_s": 0.1})])
     assert fit.x.size == 0 and fit.effect_values == [{"delay_s": 0.1}] and fit.cost > 0
+
+
+def test_a_fit_that_starts_at_a_bound_steps_its_jacobian_inside_it():
+    """The least-squares Jacobian's forward step from a parameter at its upper bound would build an effect its
+    constructor refuses (a thrust drift of 0.50005 per minute): it steps backwards there, and the fit stays within
+    the bounds (truth-plant seed 267: a tail thrust gain tried as a drift that saturates, started at 0.48 per minute,
+    raised there)."""
+    from trms_sim.params import default_params
+
+    case = make_case(4, "open_loop", 60.0)
+    win = Windows(case.data, default_params(), 5.0, False, False)
+    windows = np.arange(len(win.starts))
+    drift = next(c for c in candidates(case.data) if c.key == "thrust_drift:main")
+    fit = lsq(win, [], windows, [], slots=[(drift, {"drift_per_min": 0.5})])
+    assert -0.5 <= fit.effect_values[0]["drift_per_min"] <= 0.5 and np.all(np.isfinite(fit.jac)), fit.effect_values
 
 
 def test_members_that_share_an_input_effect_are_each_the_member_alone_bit_for_bit():

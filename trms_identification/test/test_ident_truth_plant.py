@@ -87,8 +87,11 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: (core.beside_change); 325: a beam 15 % heavier in gravity and inertia, named as its equivalent (a main rotor 12 %
 #: weaker, less pitch friction: truth_plant.equivalent); 373: a heavier beam from 75 s on (gravity x 1.39, inertia x
 #: 1.14) beside a pitch sensor's offset, located as the beam's load once the splits that pass are compared refined
-#: (change._refined_cost; the gravity alone's finer grid had won, and a main thrust drift took the inertia's part).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 288, 325, 373, 389, 417)
+#: (change._refined_cost; the gravity alone's finer grid had won, and a main thrust drift took the inertia's part);
+#: 318: a main rotor 21 % up with a time constant of 144 s beside a heavier beam from 129 s on, named a drift that
+#: saturates where it had been a main thrust gain (selection.saturating_drift tries a gain alone); 255: a yaw stop the
+#: beam met in three windows, vouched for by them over both folds (statistics.few_windows_vouch; found nothing before).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 255, 288, 318, 325, 373, 389, 417)
 KNOWN_MISSES: dict[int, str] = {}
 
 
@@ -187,6 +190,37 @@ def test_the_judge_counts_the_equivalent_rig_only_with_its_values():
     assert not beside["right"] and beside["false"] == ["parameter:main"]
 
 
+def test_the_judge_takes_a_stiffening_cables_linear_equivalent_where_no_cube_is_named():
+    """A cable that stiffens (``-k e - k3 e^3``) named as a linear cable has the stiffness of the line that fits its
+    torque best over the record's yaw, not k (truth-plant seeds 316 and 351: found within 9 % and 1 % of it, 73 % and
+    30 % above k); beside the cube named as a term it is k again."""
+    from types import SimpleNamespace as NS
+
+    cable = truth_plant.TruthEffect("yaw_cable", "yaw", {"stiffness": 0.08, "stiffening": 0.024, "rest_rad": 0.1},
+                                    {"stiffness_nm_per_rad": 0.08})
+    rig = truth_plant.Rig(effects=[cable])
+    exp = truth_plant.Experiment("open_loop", 60.0, 0.002, 7)
+    data, states = truth_plant.record(rig, exp)
+    case = truth_plant.Case(7, "effects", rig, exp, data, states)
+    e = states[:, 2] - 0.1
+    line = 0.08 + 0.024 * np.mean(e ** 4) / np.mean(e ** 2)
+    assert line > 1.3 * 0.08  # the record's yaw goes far enough for the two to differ beyond the tolerance
+
+    def judged(stiffness, cube=False):
+        findings = [NS(effect="yaw_cable", channel="yaw", group="",
+                       parameters={"stiffness_nm_per_rad": {"value": stiffness}, "rest_rad": {"value": 0.1}})]
+        if cube:
+            findings.append(NS(effect="term", channel="yaw", group="", parameters={"phi^3": {"value": -0.024}}))
+        d = NS(findings=findings, verdict="explained", rms_extended_rad={"pitch": 0.002, "yaw": 0.002},
+               noise_rad={"pitch": 0.002, "yaw": 0.002}, change=None)
+        j = truth_plant.judge(case, d)
+        assert j["right"], j
+        return j["parameters_ok"]
+
+    assert judged(1.05 * line) and not judged(0.08)
+    assert judged(0.08, cube=True) and not judged(line, cube=True)
+
+
 @pytest.mark.suite
 def test_a_drift_that_saturates_is_one_cause_and_a_rotor_weaker_from_the_start_beside_a_drift_two():
     """A main rotor warming up, 30 % down with a time constant of 120 s over a 180 s closed-loop record, is a line and
@@ -214,3 +248,26 @@ def test_a_drift_that_saturates_is_one_cause_and_a_rotor_weaker_from_the_start_b
     found = named(truth_plant.Rig(factors={"a1": 0.88, "b1": 0.88}, effects=[slow]))
     assert set(found) == {("thrust_drift", "main"), ("parameter", "main")}, found
     assert abs(found[("parameter", "main")]["a1"] / truth_plant.NOMINAL["a1"] - 0.88) < 0.03, found
+
+
+def test_a_drift_in_a_gains_place_must_be_resolved_by_the_record():
+    """A drift that saturates replaces a thrust gain alone only where the record resolves it: a slope at its bound
+    or a time constant at its shortest is a gain with a ramp at the start (truth-plant seeds 363 and 333, rotors
+    30 % and 9 % strong from the start), and a mean slope over the record within the drift's detection limit
+    (0.02 per minute) is no drift the record shows (seed 287: 0.0201 per minute at the start, 0.016 on average)."""
+    from trms_identification.diagnosis.candidates import Candidate
+    from trms_identification.diagnosis.model import Selected
+    from trms_identification.diagnosis.selection import _resolved_drift
+    from trms_sim.effects import SaturatingThrustDrift
+
+    cand = Candidate(SaturatingThrustDrift, "main", {})
+    t = np.arange(0.0, 240.0 + 1e-9, 0.01)
+
+    def resolved(slope, saturation):
+        return _resolved_drift(Selected.of(cand, {"drift_per_min": slope, "saturation_per_min": saturation}), t)
+
+    assert resolved(0.139, 1.41)  # seed 318's fit: 0.139 per minute at the start, a time constant of 42 s
+    assert not resolved(0.5, 1.82)  # the slope at its bound
+    assert not resolved(0.36, 5.98)  # the time constant at its shortest (10 s)
+    assert not resolved(-0.0201, 0.5)  # beyond the limit at the start, 0.0087 per minute over the record
+    assert resolved(-0.06, 0.5)  # 0.026 per minute over the record

@@ -657,12 +657,13 @@ PARAMETER_TOLERANCE = 0.25
 TERM_TOLERANCE = 0.3  # a missing term's coefficient (with its sign)
 
 
-def _close(truth: TruthEffect, found: dict[str, dict], duration_s: float) -> bool:
-    """Every parameter the truth has an expected value for within :data:`PARAMETER_TOLERANCE` of it (a term's
-    coefficient within :data:`TERM_TOLERANCE`). A thrust drift is judged by its mean slope over the record
-    (``duration_s``, s): a drift found saturating (``saturation_per_min``) by the mean slope of its own form."""
+def _close(truth: TruthEffect, found: dict[str, dict], duration_s: float, expected: dict[str, float] | None = None) -> bool:
+    """Every parameter the truth has an expected value for (``expected``, else the truth's own) within
+    :data:`PARAMETER_TOLERANCE` of it (a term's coefficient within :data:`TERM_TOLERANCE`). A thrust drift is judged
+    by its mean slope over the record (``duration_s``, s): a drift found saturating (``saturation_per_min``) by the
+    mean slope of its own form."""
     tol = TERM_TOLERANCE if truth.name == "term" else PARAMETER_TOLERANCE
-    for name, want in truth.expected.items():
+    for name, want in (truth.expected if expected is None else expected).items():
         got = found.get(name, {}).get("value")
         k = found.get("saturation_per_min", {}).get("value") if name == "drift_per_min" else None
         if got is not None and k:  # initial slope r (1/min), rate k (1/min): a change r / k (1 - exp(-k T)) over T
@@ -670,6 +671,17 @@ def _close(truth: TruthEffect, found: dict[str, dict], duration_s: float) -> boo
         if got is None or abs(got - want) > tol * abs(want):
             return False
     return True
+
+
+def _expected(case: Case, e: TruthEffect, found: dict[tuple[str, str], Any]) -> dict[str, float]:
+    """The value of the diagnosis's parameters a right diagnosis gives ``e`` with what else it ``found``: a cable
+    that stiffens (``-k e - k3 e^3``) has the stiffness k where the cube is named as a term beside it, and else the
+    stiffness of the line that fits its torque best over the record's yaw (least squares over the true angles:
+    ``k + k3 mean(e^4) / mean(e^2)``), as a linear cable is all the vocabulary has for it."""
+    if e.name == "yaw_cable" and e.values.get("stiffening", 0.0) > 0.0 and ("term", "yaw:phi^3") not in found:
+        x = case.states[:, 2] - e.values["rest_rad"]
+        return {"stiffness_nm_per_rad": e.values["stiffness"] + e.values["stiffening"] * float(np.mean(x ** 4) / np.mean(x ** 2))}
+    return e.expected
 
 
 def _found_keys(d) -> dict[tuple[str, str], Any]:
@@ -787,8 +799,8 @@ def _judge_rig(case: Case, rig: Rig, d, noise_factor: float) -> dict:
         allowed.add(("parameter", "pitch"))
     outside_eqs = {e.channel for e in rig.effects if e.name == "outside_torque"}
     false = sorted(k for k in found if k not in allowed and not (k[0] == "term" and k[1].split(":")[0] in outside_eqs))
-    params_ok = all(_close(e, found[(e.name, e.channel)].parameters, case.experiment.duration_s) for e in rig.effects
-                    if (e.name, e.channel) in found and (e.name, e.channel) in truth)
+    params_ok = all(_close(e, found[(e.name, e.channel)].parameters, case.experiment.duration_s, _expected(case, e, found))
+                    for e in rig.effects if (e.name, e.channel) in found and (e.name, e.channel) in truth)
     change_ok = True
     if rig.change_at_s is not None:
         c = d.change

@@ -237,7 +237,8 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 model = replaced
     with_terms = model.size > before_terms.size
     if parameters:
-        model = saturating_drift(model, est, val, progress)  # a drift beside its rotor's thrust gain: one that saturates?
+        # a drift beside its rotor's thrust gain, or the gain alone: one drift that saturates?
+        model = saturating_drift(model, est, val, progress, alpha=alpha, min_gain=min_gain)
     model, cov, dropped, cov_all = final_refit(model, np.arange(w), alpha)
     if with_terms and not _follows(model, val, rms_nom, noise):
         # refitted on every window, the terms leave a model that runs away where the selection's did not (a
@@ -358,6 +359,9 @@ def _selected_with_change(win: Windows, change: dict[str, Any], every_candidate:
         change = again[0]
         model = rebased(model, win.with_schedule(schedule_of(change, n)))
         mixed = beside_change(change["windows_before"], n)
+    # on the windows away from the change, as the final refit: a drift that saturates in a thrust gain's place?
+    model = saturating_drift(model, est[~np.isin(est, mixed)], val[~np.isin(val, mixed)], options["progress"],
+                             alpha=options["alpha"], min_gain=options["min_gain"])
     model, cov, dropped, cov_all = final_refit(model, np.delete(np.arange(n), mixed), options["alpha"])
     # the values on each side as the final refit leaves them (the group's own factor before, the jump after it)
     final, nominal = model.params().as_dict(), win.params.as_dict()

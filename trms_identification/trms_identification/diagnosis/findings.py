@@ -14,7 +14,7 @@ from trms_sim.params import PARAMETER_UNITS
 
 from .candidates import PARAMETER_BOUND_LOG, ParameterGroup
 from .model import SelectedModel
-from .statistics import ci95, paired_test, wald_p
+from .statistics import FEW_WINDOWS, FEW_WINDOWS_FACTOR, ci95, paired_test, wald_p
 from .terms import meaning, term_of
 from .windows import OUTPUTS, Windows, fits
 
@@ -187,15 +187,23 @@ def group_findings(model: SelectedModel, cov: np.ndarray, val: np.ndarray, y_ext
 
 
 def note_admission(findings: list[Finding], tested: list[dict[str, Any]], path: int, alpha: float) -> None:
-    """Say in a finding's evidence when it was accepted by the test over both folds: its validation windows
-    alone (a short record: three windows cannot go below p = 0.125) do not pass, which the p of the evidence,
-    taken after the final refit, would leave unexplained."""
+    """Say in a finding's evidence when it was accepted by the test over both folds, or by the few windows it
+    changes (:func:`statistics.few_windows_vouch`): its validation windows alone (a short record: three windows
+    cannot go below p = 0.125) do not pass, which the p of the evidence, taken after the final refit, would leave
+    unexplained."""
+    def key(t: dict[str, Any]) -> str:
+        return f"parameter:{t['group']}" if t["effect"] == "parameter" else f"{t['effect']}:{t['channel']}"
+
     for f in findings:
         if f.p_value < alpha:
             continue
         keys = {f"parameter:{g}" for g in f.group.split("+")} if f.effect == "parameter" else {f"{f.effect}:{f.channel}"}
-        p = [t["p_value"] for t in tested if t.get("path", 1) == path and t["folds"] == 2 and t["p_value"] < alpha
-             and (f"parameter:{t['group']}" if t["effect"] == "parameter" else f"{t['effect']}:{t['channel']}") in keys]
+        mine = [t for t in tested if t.get("path", 1) == path and t["folds"] == 2 and key(t) in keys]
+        p = [t["p_value"] for t in mine if t["p_value"] < alpha]
         if p:
             f.evidence += (f"; accepted by the test over both folds (fitted on either half of the windows, judged on "
                            f"the other: p = {min(p):.2g})")
+        elif any(t.get("few_windows") for t in mine):
+            f.evidence += (f"; accepted by the few windows it changes ({FEW_WINDOWS} or fewer, too few for the test "
+                           f"over windows to pass: each better by {FEW_WINDOWS_FACTOR:g} times the noise's cost of a "
+                           f"window or more, as a fit on the other half of the windows predicts it)")

@@ -213,12 +213,15 @@ def _lsq(win: Windows, effects: list[Effect], windows: np.ndarray, free: list[tu
     def jac(x: np.ndarray) -> np.ndarray:
         # least_squares asks for the Jacobian where it has just evaluated fun: that point is not simulated again
         known = x.size > 0 and bool(last) and np.array_equal(last[0][0], x)  # (no variables: the base point alone)
-        X = x[None] + np.diag(h) if known else np.vstack([x[None], x[None] + np.diag(h)])
+        # the steps stay within the bounds, backwards where a forward one would leave them: an effect's constructor
+        # refuses a value beyond its range (a drift of 0.50005 per minute), and a fit may end at its bound
+        step = np.where(x + h > hi, -h, h)
+        X = x[None] + np.diag(step) if known else np.vstack([x[None], x[None] + np.diag(step)])
         over, fx = model(X)
         r = residuals(win, fx, windows, over, X.shape[0])
         if known:  # a row of a batch is the same arithmetic as a simulation alone (bit for bit: tested)
             r = np.vstack([last[0][1][None], r])
-        return ((r[1:] - r[0]) / h[:, None]).T
+        return ((r[1:] - r[0]) / step[:, None]).T
 
     res = optimize.least_squares(fun, start, jac=jac, bounds=(lo, hi), method="trf", max_nfev=max_nfev, xtol=1e-6, ftol=1e-8,
                                  x_scale=scale)

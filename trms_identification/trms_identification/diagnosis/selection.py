@@ -23,7 +23,7 @@ from trms_sim.params import ModelParams
 from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
 from .fitting import covariance, fit_grid
 from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without, without_all
-from .statistics import clustered_covariance, paired_test, wald_p
+from .statistics import clustered_covariance, few_windows_vouch, paired_test, wald_p
 from .windows import OUTPUTS, Windows, explainable, gain, rms
 
 __all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", "effect_trial", "pair_trial", "group_trial",
@@ -55,9 +55,10 @@ class Trial:
     val_cost: np.ndarray  # (validation windows,) its cost per window
     diff: np.ndarray  # the model so far's cost minus its, per validation window
     record: dict[str, Any]  # the entry of the diagnosis's ``tested`` list
+    few_windows: bool = False  # vouched for by the few windows it changes, over both folds (few_windows_vouch)
 
     def passes(self, alpha: float, min_gain: float) -> bool:
-        return self.p_value < alpha and self.gain >= min_gain and self.beyond
+        return (self.p_value < alpha or self.few_windows) and self.gain >= min_gain and self.beyond
 
 
 def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.ndarray, noise: dict[str, float],
@@ -132,10 +133,13 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
                 ye = with_joint_effect(model, cand, val).y(est)
             else:
                 ye = cur_win.simulate([*base, cand.build(fit_grid(cur_win, cand, base, val)[0])], 1, est)[0]
-            t.p_value = paired_test(np.r_[t.diff, cur_est_cost - win.costs(ye[None], est)[0]])[1]
-            t.record.update(p_value=t.p_value, folds=2)
+            d_est = cur_est_cost - win.costs(ye[None], est)[0]
+            t.p_value = paired_test(np.r_[t.diff, d_est])[1]
+            t.few_windows = not t.p_value < alpha and few_windows_vouch(t.diff, d_est, float(floor.sum()) / val.size)
+            t.record.update(p_value=t.p_value, folds=2, **({"few_windows": True} if t.few_windows else {}))
             if progress:
-                print(f"  round {_round + 1}: {cand.key:28s} two folds: p = {t.p_value:.2g}", flush=True)
+                print(f"  round {_round + 1}: {cand.key:28s} two folds: p = {t.p_value:.2g}"
+                      f"{'; vouched for by the few windows it changes' if t.few_windows else ''}", flush=True)
             if t.p_value < alpha:
                 break
         ok = [t for t in trials if t.passes(alpha, min_gain)]
@@ -498,6 +502,8 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                 p_val = paired_test(np.r_[d, d_est])[1]
                 # with validation windows enough, the item's own test has been had: the second one at half the level
                 level = alpha if too_few else alpha / 2
+                if noise is not None and few_windows_vouch(d, d_est, floor / val.size):
+                    p_val = 0.0  # needed where the few windows it changes vouch for it, as forward selection took it
             if not (p_val < level and rel >= min_gain) and (worst is None or rel < worst[0]):
                 worst = (rel, m)
         if worst is None:
@@ -510,9 +516,12 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
 #: saturates starts steeper than the line through it); its saturation starts from the grid its class declares
 #: (0.1-2.4 per minute: time constants 600 s to 25 s).
 SATURATING_SLOPES = (0.8, 1.2, 1.6, 2.2, 3.0)
+#: Where it is tried in a thrust gain's place, the starting grid of its initial slope (1/min, in the gain's sign).
+SATURATING_STARTS = (0.03, 0.06, 0.12, 0.24, 0.48)
 
 
-def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, progress: bool = False) -> SelectedModel:
+def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, progress: bool = False, *,
+                     alpha: float, min_gain: float) -> SelectedModel:
     """A linear thrust drift beside its own rotor's thrust gain tried as one drift that saturates in their place.
 
     A motor warming up to its running temperature drifts fast at first and then levels off; over a record that is a
@@ -521,7 +530,12 @@ def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, pro
     and a main thrust x 0.96). The drift that saturates, fitted with everything else on ``est`` and the thrust gain at
     nominal, replaces the two where it explains the validation windows at least as well: the same number of
     parameters, and one cause where there were two. A rig whose rotor is weaker from the start keeps its thrust gain:
-    a drift starts from the nominal thrust."""
+    a drift starts from the nominal thrust.
+
+    A thrust gain selected alone is tried too: a drift that saturates early in the record looks like a gain over the
+    rest of it (seed 318: the main thrust 21 % up with a time constant of 144 s over 240 s, beside a heavier beam
+    from 129 s on, named a main thrust x 1.07). There the drift is one parameter more, so it replaces the gain only as
+    forward selection would admit it, and only where the record resolves it."""
     for sel in list(model.effects):
         if sel.cand.effect != "thrust_drift" or sel.cand.cls is SaturatingThrustDrift:
             continue
@@ -544,7 +558,47 @@ def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, pro
                   f"{c_model.sum():.4g}: {'taken' if ok else 'not taken'}", flush=True)
         if ok:
             model = trial
+    for g in [g for g in model.groups if g.name in ("main_thrust", "tail_thrust")]:
+        # a thrust gain alone, where a drift that saturates explains the validation windows better by the share and
+        # the test forward selection asks (``min_gain``, ``alpha``; over both folds where the validation windows alone
+        # do not vouch for it) and the record resolves it (:func:`_resolved_drift`)
+        if any(s.cand.effect == "thrust_drift" and s.cand.channel == g.channel for s in model.effects):
+            continue
+        f = math.exp(model.logf.get(g.free[0][0], 0.0))
+        grids = {"drift_per_min": math.copysign(1.0, f - 1.0) * np.array(SATURATING_STARTS),
+                 "saturation_per_min": np.array(SaturatingThrustDrift.PARAMETERS["saturation_per_min"].grid)}
+        trial, _ = with_candidate(without_all(model, [g]), Candidate(SaturatingThrustDrift, g.channel, grids), est)
+        c_model, c_trial = model.cost(val), trial.cost(val)
+        d = c_model - c_trial
+        _, p_val = paired_test(d)
+        large = c_trial.sum() <= (1.0 - min_gain) * c_model.sum()
+        if large and not p_val < alpha:  # the second fold: fitted on the validation windows, judged on the estimation ones
+            p_val = paired_test(np.r_[d, polish(model, val).cost(est) - polish(trial, val).cost(est)])[1]
+        ok = bool(large and p_val < alpha and _resolved_drift(trial.effects[-1], model.win0.ds.t))
+        if progress:
+            p = trial.effects[-1].params
+            print(f"  {g.name} as a drift that saturates (drift_per_min {p['drift_per_min']:.4g}, saturation_per_min "
+                  f"{p['saturation_per_min']:.3g}): validation cost {c_trial.sum():.4g} against {c_model.sum():.4g}, "
+                  f"p = {p_val:.2g}: {'taken' if ok else 'not taken'}", flush=True)
+        if ok:
+            model = trial
     return model
+
+
+def _resolved_drift(sel: Selected, t: np.ndarray) -> bool:
+    """A drift that saturates, fitted in a thrust gain's place, is a drift the record resolves: none of its
+    parameters at a bound (a slope at its bound, or a time constant at its shortest, is a gain with a ramp at the
+    start: truth-plant seeds 363 and 333, rigs whose main rotor is 30 % and 9 % strong from the start) and its
+    mean slope over the record beyond the drift's detection limit (the initial slope of one that saturates is
+    steeper than the record shows: seed 287, a slope of 0.0201 per minute at the start that the refit on every
+    window left within the limit)."""
+    for name, v in sel.params.items():
+        lo, hi = sel.cand.bounds[name]
+        if not lo + 0.02 * (hi - lo) < v < hi - 0.02 * (hi - lo):
+            return False
+    duration_s = float(t[-1] - t[0])
+    mean_per_min = float(sel.effect.change_over(duration_s)) * 60.0 / duration_s
+    return abs(mean_per_min) > sel.cand.specs["drift_per_min"].detection_limit
 
 
 def final_refit(model: SelectedModel, every: np.ndarray, alpha: float

@@ -16,7 +16,7 @@ from scipy import stats
 from .windows import OUTPUTS
 
 __all__ = ["NOISE_FLOOR_RAD", "CHANGE_COST_RATIO", "CHANGE_MIN_WINDOWS", "NOISE_CLIP", "noise_level", "paired_test", "signed_rank_exact",
-           "clustered_covariance", "wald_p", "ci95", "change_point"]
+           "FEW_WINDOWS", "FEW_WINDOWS_FACTOR", "few_windows_vouch", "clustered_covariance", "wald_p", "ci95", "change_point"]
 
 NOISE_FLOOR_RAD = 1e-4
 #: The nominal model's error changes at a boundary between windows when every window on one side costs at
@@ -87,6 +87,32 @@ def paired_test(d: np.ndarray) -> tuple[float, float]:
         return signed_rank_exact(nz)
     res = stats.wilcoxon(d, alternative="greater", zero_method="wilcox")
     return float(res.statistic), float(res.pvalue)
+
+
+#: A candidate that changes this many windows or fewer cannot pass the signed-rank test at 0.05 whatever the data
+#: (its smallest p over n windows is 2^-n): a yaw stop the beam met in three windows of a record.
+FEW_WINDOWS = 4
+#: ... there a window counts as changed where its cost moves by at least this many times what the measurement
+#: noise alone gives a window, and each such window must improve.
+FEW_WINDOWS_FACTOR = 10.0
+
+
+def few_windows_vouch(d_val: np.ndarray, d_est: np.ndarray, noise_per_window: float) -> bool:
+    """The two folds' differences (model minus candidate cost per window: fitted on the estimation windows and
+    judged on the validation ones, and the other way round) vouch for a candidate the signed-rank test cannot:
+    it changes :data:`FEW_WINDOWS` windows or fewer by :data:`FEW_WINDOWS_FACTOR` times the noise's cost of a
+    window or more, at least one in each fold, and improves every one of them, predicted by a fit that did not
+    see it; what it changes elsewhere costs less than one such window. Truth-plant seeds 255 and 368: a yaw stop
+    met in three and four windows, each 100 to 20000 times the noise's cost better, the test over both folds at
+    p = 0.054 and 0.058."""
+    big = FEW_WINDOWS_FACTOR * noise_per_window
+    d = np.r_[np.asarray(d_val, float), np.asarray(d_est, float)]
+    changed = np.abs(d) >= big
+    n_val = int(np.count_nonzero(changed[:np.size(d_val)]))
+    n = int(np.count_nonzero(changed))
+    if not (1 <= n_val < n <= FEW_WINDOWS):
+        return False
+    return bool(np.all(d[changed] > 0) and d[~changed].sum() > -big)
 
 
 def signed_rank_exact(nz: np.ndarray) -> tuple[float, float]:
