@@ -9,7 +9,6 @@ together on every window (:func:`final_refit`).
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -495,6 +494,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                     rel = max(rel, float((po_m[lag] - po[lag]) / max(po[lag], 1e-12)))
             _, p_val = paired_test(d)
             level = alpha
+            vouched = False  # by the few windows it changes, over both folds, as forward selection may have taken it
             if not p_val < alpha and rel >= min_gain:  # the test over both folds, as forward selection may have accepted it
                 if on_val is None:
                     on_val = polish(model, val)
@@ -502,9 +502,8 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                 p_val = paired_test(np.r_[d, d_est])[1]
                 # with validation windows enough, the item's own test has been had: the second one at half the level
                 level = alpha if too_few else alpha / 2
-                if noise is not None and few_windows_vouch(d, d_est, floor / val.size):
-                    p_val = 0.0  # needed where the few windows it changes vouch for it, as forward selection took it
-            if not (p_val < level and rel >= min_gain) and (worst is None or rel < worst[0]):
+                vouched = noise is not None and few_windows_vouch(d, d_est, floor / val.size)
+            if not ((p_val < level or vouched) and rel >= min_gain) and (worst is None or rel < worst[0]):
                 worst = (rel, m)
         if worst is None:
             break
@@ -544,12 +543,8 @@ def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, pro
             continue
         rest = without_all(model, thrust)
         rest.effects = [s for s in rest.effects if s is not sel]
-        slope = sel.params["drift_per_min"]
-        grids = {"drift_per_min": np.clip(slope * np.array(SATURATING_SLOPES), -0.5, 0.5),
-                 "saturation_per_min": np.array(SaturatingThrustDrift.PARAMETERS["saturation_per_min"].grid)}
-        cand = dataclasses.replace(sel.cand, cls=SaturatingThrustDrift, grids=grids)
-        trial, _ = with_candidate(rest, cand, est)
-        c_model, c_trial = model.cost(val), trial.cost(val)
+        slopes = np.clip(sel.params["drift_per_min"] * np.array(SATURATING_SLOPES), -0.5, 0.5)
+        trial, c_model, c_trial = _saturating_trial(model, rest, sel.cand.channel, slopes, est, val)
         ok = bool(c_trial.sum() <= c_model.sum())
         if progress:
             p = trial.effects[-1].params
@@ -565,10 +560,8 @@ def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, pro
         if any(s.cand.effect == "thrust_drift" and s.cand.channel == g.channel for s in model.effects):
             continue
         f = math.exp(model.logf.get(g.free[0][0], 0.0))
-        grids = {"drift_per_min": math.copysign(1.0, f - 1.0) * np.array(SATURATING_STARTS),
-                 "saturation_per_min": np.array(SaturatingThrustDrift.PARAMETERS["saturation_per_min"].grid)}
-        trial, _ = with_candidate(without_all(model, [g]), Candidate(SaturatingThrustDrift, g.channel, grids), est)
-        c_model, c_trial = model.cost(val), trial.cost(val)
+        slopes = math.copysign(1.0, f - 1.0) * np.array(SATURATING_STARTS)
+        trial, c_model, c_trial = _saturating_trial(model, without_all(model, [g]), g.channel, slopes, est, val)
         d = c_model - c_trial
         _, p_val = paired_test(d)
         large = c_trial.sum() <= (1.0 - min_gain) * c_model.sum()
@@ -583,6 +576,16 @@ def saturating_drift(model: SelectedModel, est: np.ndarray, val: np.ndarray, pro
         if ok:
             model = trial
     return model
+
+
+def _saturating_trial(model: SelectedModel, rest: SelectedModel, channel: str, slopes: np.ndarray, est: np.ndarray,
+                      val: np.ndarray) -> tuple[SelectedModel, np.ndarray, np.ndarray]:
+    """``rest`` with a drift that saturates on ``channel`` fitted with everything else on ``est``, from the initial
+    slopes ``slopes`` (1/min) and the saturations its class declares; with ``model``'s and its validation costs per
+    window."""
+    grids = {"drift_per_min": slopes, "saturation_per_min": np.array(SaturatingThrustDrift.PARAMETERS["saturation_per_min"].grid)}
+    trial, _ = with_candidate(rest, Candidate(SaturatingThrustDrift, channel, grids), est)
+    return trial, model.cost(val), trial.cost(val)
 
 
 def _resolved_drift(sel: Selected, t: np.ndarray) -> bool:
