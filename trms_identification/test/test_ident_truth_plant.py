@@ -90,8 +90,12 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: (change._refined_cost; the gravity alone's finer grid had won, and a main thrust drift took the inertia's part);
 #: 318: a main rotor 21 % up with a time constant of 144 s beside a heavier beam from 129 s on, named a drift that
 #: saturates where it had been a main thrust gain (selection.saturating_drift tries a gain alone); 255: a yaw stop the
-#: beam met in three windows, vouched for by them over both folds (statistics.few_windows_vouch; found nothing before).
-SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 255, 288, 318, 325, 373, 389, 417)
+#: beam met in three windows, vouched for by them over both folds (statistics.few_windows_vouch; found nothing before);
+#: 282: a yaw inertia 17 % high beside a tail rotor's backward gain at 0.56 in 90 s of closed loop, accepted over both
+#: folds (p = 0.042) and then dropped by the elimination's second test at half the level (p = 0.025), which left the
+#: yaw at seven times its noise (selection.eliminate: at the full level where the model without it leaves an output
+#: lagging).
+SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 255, 282, 288, 318, 325, 373, 389, 417)
 KNOWN_MISSES: dict[int, str] = {}
 
 

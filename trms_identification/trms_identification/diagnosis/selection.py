@@ -469,9 +469,11 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
     or a stop the beam met twice) is needed when it passes there (else every term but one would go), and so is a
     group whose gain is spread thin over many windows (a pitch friction accepted over both folds was dropped by
     the validation windows' test alone: truth-plant seed 288); at half the level where there are validation
-    windows enough, as a second test of an item that has had its own. With the data's ``noise``, an item is
-    needed on the share of the output that lags without it (:func:`lagging_output`), as forward selection
-    accepted it."""
+    windows enough, as a second test of an item that has had its own, but at the full level where the model without
+    it leaves an output lagging (:func:`lagging_output`): forward selection would not stop there and would take it
+    again (a yaw inertia 17 % high that left the yaw at seven times its noise when it went: truth-plant seed 282).
+    With the data's ``noise``, an item is needed on the share of the output that lags without it, as forward
+    selection accepted it."""
     too_few = 0.5 ** val.size >= alpha
     floor = model.win0.noise_cost(val, noise) if noise is not None else 0.0
     while model.size > 1:
@@ -487,6 +489,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
             rel = float(d.sum() / max(cost.sum(), 1e-12))
             if noise is not None and ABOVE_NOISE:  # of the error above the noise the model with it leaves
                 rel = float(d.sum() / max(explainable(float(cost.sum()), float(cost.sum()) - floor), 1e-12))
+            lag = None
             if noise is not None:
                 lag = lagging_output([r / noise[o] for r, o in zip(rms(mw, y_m, val), OUTPUTS)])
                 if lag is not None:
@@ -501,7 +504,8 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                 d_est = m.cost(est) - on_val.cost(est)
                 p_val = paired_test(np.r_[d, d_est])[1]
                 # with validation windows enough, the item's own test has been had: the second one at half the level
-                level = alpha if too_few else alpha / 2
+                # (but not where the model without it leaves an output lagging: the search would take it again there)
+                level = alpha if too_few or lag is not None else alpha / 2
                 vouched = noise is not None and few_windows_vouch(d, d_est, floor / val.size)
             if not ((p_val < level or vouched) and rel >= min_gain) and (worst is None or rel < worst[0]):
                 worst = (rel, m)
