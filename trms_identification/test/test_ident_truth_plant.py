@@ -93,8 +93,8 @@ def test_a_causes_trace_is_what_the_truth_plant_makes_of_it_in_the_record():
 #: beam met in three windows, vouched for by them over both folds (statistics.few_windows_vouch; found nothing before);
 #: 282: a yaw inertia 17 % high beside a tail rotor's backward gain at 0.56 in 90 s of closed loop, accepted over both
 #: folds (p = 0.042) and then dropped by the elimination's second test at half the level (p = 0.025), which left the
-#: yaw at seven times its noise (selection.eliminate: at the full level where the model without it leaves an output
-#: lagging).
+#: yaw at seven times its noise (selection.eliminate: at the full level where an item brings down an output that lags
+#: without it).
 SUBSET = (0, 2, 3, 4, 6, 11, 14, 15, 22, 24, 27, 31, 255, 282, 288, 318, 325, 373, 389, 417)
 KNOWN_MISSES: dict[int, str] = {}
 

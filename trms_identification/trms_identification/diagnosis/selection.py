@@ -469,9 +469,11 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
     or a stop the beam met twice) is needed when it passes there (else every term but one would go), and so is a
     group whose gain is spread thin over many windows (a pitch friction accepted over both folds was dropped by
     the validation windows' test alone: truth-plant seed 288); at half the level where there are validation
-    windows enough, as a second test of an item that has had its own, but at the full level where the model without
-    it leaves an output lagging (:func:`lagging_output`): forward selection would not stop there and would take it
-    again (a yaw inertia 17 % high that left the yaw at seven times its noise when it went: truth-plant seed 282).
+    windows enough, as a second test of an item that has had its own, but at the full level where it brings down an
+    output that lags without it (:func:`lagging_output`; with every item in, none lags): forward selection would
+    not stop without it and would take it again (a yaw inertia 17 % high that left the yaw at seven times its noise
+    when it went: truth-plant seed 282). Where an output lags with every item in (a torque outside the vocabulary,
+    the yaw at 293 times its noise: the project simulator's saturation seed 142), the half level stays.
     With the data's ``noise``, an item is needed on the share of the output that lags without it, as forward
     selection accepted it."""
     too_few = 0.5 ** val.size >= alpha
@@ -479,6 +481,9 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
     while model.size > 1:
         cost = model.cost(val)
         po = model.output_cost(val) if noise is not None else None
+        # the output that lags with every item in (an item that leaves it lagging has not brought it down)
+        lag_all = (lagging_output([r / noise[o] for r, o in zip(rms(model.window(), model.y(val), val), OUTPUTS)])
+                   if noise is not None else None)
         worst = None
         on_val = None  # everything fitted on the validation windows, for a second fold
         for item in model.items:
@@ -504,8 +509,8 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                 d_est = m.cost(est) - on_val.cost(est)
                 p_val = paired_test(np.r_[d, d_est])[1]
                 # with validation windows enough, the item's own test has been had: the second one at half the level
-                # (but not where the model without it leaves an output lagging: the search would take it again there)
-                level = alpha if too_few or lag is not None else alpha / 2
+                # (but not where it brings down an output that lags without it: the search would take it again there)
+                level = alpha if too_few or (lag is not None and lag_all is None) else alpha / 2
                 vouched = noise is not None and few_windows_vouch(d, d_est, floor / val.size)
             if not ((p_val < level or vouched) and rel >= min_gain) and (worst is None or rel < worst[0]):
                 worst = (rel, m)
