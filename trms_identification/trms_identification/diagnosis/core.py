@@ -20,7 +20,7 @@ from .model import SelectedModel, axis, rebased
 from .selection import eliminate, final_refit, left, polish, readmit, saturating_drift, search
 from .statistics import change_point, noise_level, paired_test
 from .terms import discover, imitated, replace_groups, replace_torque_effects
-from .windows import OUTPUTS, Windows, fits, rms
+from .windows import OUTPUTS, Windows, fits, noise_ratios, rms
 
 __all__ = ["Verdict", "Diagnosis", "diagnose", "SECOND_PATH_NOISE", "SECOND_PATH_SHARE"]
 
@@ -194,7 +194,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
         # what no effect and no parameter explains: a term of the library, proposed from the residual torque
         # the first path's model was polished above already (the same fit again gives the same values)
         base = (polished if path == 1 else polish(model, est)) if model.size else model
-        ratios = {o: r / noise[o] for r, o in zip(rms(win, base.y(val) if base.size else y_nom_val, val), OUTPUTS)}
+        ratios = dict(zip(OUTPUTS, noise_ratios(win, base.y(val) if base.size else y_nom_val, val, noise)))
         if progress:
             print("  left against the noise before the terms: " + ", ".join(f"{o} {v:.3g}" for o, v in ratios.items()), flush=True)
         if max(ratios.values()) > noise_factor:  # only where the verdict would otherwise be partly_explained
@@ -210,7 +210,7 @@ def diagnose(ds: Dataset, *, params: ModelParams | None = None, window_s: float 
                 if READMIT_ECHO:
                     # and the axes whose output the term stage moved by as much as a candidate must explain: a yaw
                     # term moves the pitch too (the gyroscopic torque of the yaw's rate)
-                    after = {o: r / noise[o] for r, o in zip(rms(win, extended.y(val), val), OUTPUTS)}
+                    after = dict(zip(OUTPUTS, noise_ratios(win, extended.y(val), val, noise)))
                     changed |= {o for o in OUTPUTS if abs(1.0 - (after[o] / ratios[o]) ** 2) >= min_gain}
                 again = [g for g in groups if axis(g) in changed or "both" in changed]
                 again_effects = ([c for c in every_candidate if not isinstance(c, ParameterGroup)

@@ -23,7 +23,7 @@ from .candidates import PARAMETER_DETECTION_LOG, Candidate, ParameterGroup
 from .fitting import covariance, fit_grid
 from .model import Selected, SelectedModel, axis, with_candidate, with_joint_effect, without, without_all
 from .statistics import clustered_covariance, few_windows_vouch, paired_test, wald_p
-from .windows import OUTPUTS, Windows, explainable, gain, rms
+from .windows import OUTPUTS, Windows, explainable, gain, noise_ratios
 
 __all__ = ["Trial", "LAGGING_FACTOR", "lagging_output", "search", "taken_keys", "effect_trial", "pair_trial", "group_trial",
            "judged_gain", "saturating_drift", "SATURATING_SLOPES",
@@ -78,7 +78,7 @@ def search(win: Windows, every_candidate: list[Any], est: np.ndarray, val: np.nd
     for _round in range(max_effects + (max_groups if parameters else 0)):
         # stop when what is left is noise (before the first round too: then there is nothing to explain)
         y_cur = model.y(val) if (model.effects or model.groups) else y_nom_val
-        ratios = [r / noise[o] for r, o in zip(rms(win, y_cur, val), OUTPUTS)]
+        ratios = noise_ratios(win, y_cur, val, noise)
         if all(r <= stop_factor for r in ratios):
             break
         lagging = lagging_output(ratios)
@@ -266,7 +266,7 @@ def readmit(model: SelectedModel, groups: list[ParameterGroup], est: np.ndarray,
     ``max_effects`` effects (terms not counted)."""
     for round_ in range(max_groups + max_effects):
         y, mw = model.y(val), model.window()
-        ratios = [r / noise[o] for r, o in zip(rms(mw, y, val), OUTPUTS)]
+        ratios = noise_ratios(mw, y, val, noise)
         if progress:
             print(f"  again {round_ + 1}: {model.names} leave " + ", ".join(f"{o} {r:.3g}" for o, r in zip(OUTPUTS, ratios))
                   + " times the noise", flush=True)
@@ -362,7 +362,7 @@ def left(model: SelectedModel, win: Windows, val: np.ndarray, noise: dict[str, f
     that is largest, and its cost as a share of the nominal model's."""
     y = model.y(val)
     share = float(win.costs(y[None], val)[0].sum() / max(win.costs(y_nom_val[None], val)[0].sum(), 1e-300))
-    return max(r / noise[o] for r, o in zip(rms(win, y, val), OUTPUTS)), share
+    return max(noise_ratios(win, y, val, noise)), share
 
 
 def swap(model: SelectedModel, pool: list[Any], est: np.ndarray, val: np.ndarray, alpha: float, min_gain: float, *,
@@ -482,8 +482,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
         cost = model.cost(val)
         po = model.output_cost(val) if noise is not None else None
         # the output that lags with every item in (an item that leaves it lagging has not brought it down)
-        lag_all = (lagging_output([r / noise[o] for r, o in zip(rms(model.window(), model.y(val), val), OUTPUTS)])
-                   if noise is not None else None)
+        lag_all = lagging_output(noise_ratios(model.window(), model.y(val), val, noise)) if noise is not None else None
         worst = None
         on_val = None  # everything fitted on the validation windows, for a second fold
         for item in model.items:
@@ -496,7 +495,7 @@ def eliminate(model: SelectedModel, est: np.ndarray, val: np.ndarray, alpha: flo
                 rel = float(d.sum() / max(explainable(float(cost.sum()), float(cost.sum()) - floor), 1e-12))
             lag = None
             if noise is not None:
-                lag = lagging_output([r / noise[o] for r, o in zip(rms(mw, y_m, val), OUTPUTS)])
+                lag = lagging_output(noise_ratios(mw, y_m, val, noise))
                 if lag is not None:
                     po_m = mw.output_costs(y_m[None], val)[0]
                     rel = max(rel, float((po_m[lag] - po[lag]) / max(po[lag], 1e-12)))

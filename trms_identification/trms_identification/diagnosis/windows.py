@@ -37,7 +37,7 @@ from trms_sim.model import clip_voltage, coefficients, cross_gain
 from trms_sim.params import ModelParams
 
 __all__ = ["OUTPUTS", "RATE_FROM_ANGLE_IF_LATE", "RATE_LAG_S", "ROTOR_KEYS", "Windows", "angle_rate", "rate_lag_s", "zoh", "fits",
-           "rms", "gain", "explainable", "ABOVE_NOISE_MIN", "distinct_inputs", "repeat_effect"]
+           "rms", "noise_ratios", "gain", "explainable", "ABOVE_NOISE_MIN", "distinct_inputs", "repeat_effect"]
 
 OUTPUTS = ("pitch", "yaw")
 #: The outputs whose windows start from their angle's derivative (a local parabola's slope over 21 samples: centred,
@@ -469,6 +469,11 @@ def rms(win: Windows, y: np.ndarray, windows: np.ndarray) -> list[float]:
     """RMS error of the simulated ``y`` against the measurement over ``windows``, per output (rad)."""
     meas = win.measured(windows)
     return [float(np.sqrt(np.mean((meas[..., i] - y[..., i]) ** 2))) for i in range(len(OUTPUTS))]
+
+
+def noise_ratios(win: Windows, y: np.ndarray, windows: np.ndarray, noise: dict[str, float]) -> list[float]:
+    """:func:`rms` per output over the data's ``noise`` on it (rad over rad): how far from the noise a model is left."""
+    return [r / noise[o] for r, o in zip(rms(win, y, windows), OUTPUTS)]
 
 
 #: The least share of the error that :func:`gain` counts as above the noise: a gain is at most 1 / 0.6 times its
